@@ -1,0 +1,40 @@
+"""Errors that nbtrack raises for bad input.
+
+Every input problem is an :class:`InputError` that names the field, the value and
+what is allowed, so the CLI can print one clear line (exit status 2) instead of a
+traceback from deep inside numpy or xarray.
+"""
+
+from __future__ import annotations
+
+
+class NbtrackError(Exception):
+    """Base class of all errors nbtrack raises on purpose."""
+
+
+class InputError(NbtrackError, ValueError):
+    """A user-supplied value is wrong.
+
+    Parameters
+    ----------
+    field:
+        Name of the offending field (e.g. ``"vehicles[1].start"`` or ``"units"``).
+    value:
+        The value that was given (shown with ``repr``); may be ``None``.
+    allowed:
+        What would have been accepted, in words (e.g. ``"> 0 m"``).
+    source:
+        Optional file or context the field came from.
+    """
+
+    def __init__(self, field: str, value: object, allowed: str, source: str | None = None):
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        self.source = source
+        where = f"{source}: " if source else ""
+        super().__init__(f"{where}{field} = {value!r} is not allowed; expected {allowed}")
+
+
+class SolverError(NbtrackError):
+    """The MILP solver failed in a way the caller must handle."""
