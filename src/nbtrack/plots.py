@@ -1,0 +1,119 @@
+"""Figures of a run: the paper's Fig. 3 (a)-(d) and the metrics over time.
+
+Functions take plain arrays (positions in m, fields in log10 kg/m^3) so they can be used on
+any results folder; axes are labelled in km and kg/m^3 as in the paper.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .grid import Grid  # noqa: E402
+
+VEHICLE_COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
+LEVEL_STYLES = ("-", "--", ":", "-.")
+
+
+def colour_of(vehicle: int) -> str:
+    """Colour of a vehicle, consistent across figures."""
+    return VEHICLE_COLOURS[vehicle % len(VEHICLE_COLOURS)]
+
+
+def _km(a):
+    return np.asarray(a, dtype=float) / 1000.0
+
+
+def draw_field(ax, grid: Grid, field_log10: np.ndarray, floor_log10: float, levels, vmin=None):
+    """Log-scale image of a field with its level contours; returns the image (for a colour bar)."""
+    lv = np.log10(np.asarray(levels, dtype=float))
+    vmin = float(lv.min() - 2) if vmin is None else vmin
+    shown = np.ma.masked_less_equal(field_log10, max(floor_log10, vmin - 1))
+    ext = [_km(e) for e in grid.extent]
+    im = ax.imshow(shown, origin="lower", extent=ext, cmap="YlOrRd", vmin=vmin, vmax=float(lv.max() + 1),
+                   interpolation="nearest")
+    ax.contour(_km(grid.x), _km(grid.y), field_log10, levels=np.sort(lv), colors="k", linewidths=0.9)
+    ax.set_xlabel("x [km]")
+    ax.set_ylabel("y [km]")
+    ax.set_aspect("equal")
+    return im
+
+
+def draw_true_contours(ax, grid: Grid, true_log10: np.ndarray, levels):
+    """The true level contours, dashed grey, for comparison."""
+    lv = np.sort(np.log10(np.asarray(levels, dtype=float)))
+    ax.contour(_km(grid.x), _km(grid.y), true_log10, levels=lv, colors="0.45", linewidths=0.8, linestyles="--")
+
+
+def _colourbar(fig, ax, im):
+    cb = fig.colorbar(im, ax=ax, shrink=0.85)
+    cb.set_label("log10 concentration [kg/m³]")
+
+
+def snapshot(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels, tracks, samples, title: str,
+             every: int = 5) -> Path:
+    """Fig. 3(a)-(c): trajectories, every ``every``-th sampling point and the interpolated field.
+
+    ``tracks``: list per vehicle of (k, 2) positions, m. ``samples``: list per vehicle of (k, 2).
+    """
+    fig, ax = plt.subplots(figsize=(6.4, 5.4), constrained_layout=True)
+    im = draw_field(ax, grid, rec_log10, floor_log10, levels)
+    draw_true_contours(ax, grid, true_log10, levels)
+    for v, (trk, smp) in enumerate(zip(tracks, samples)):
+        if len(trk):
+            ax.plot(_km(trk[:, 0]), _km(trk[:, 1]), color=colour_of(v), lw=0.5, alpha=0.8)
+        if len(smp):
+            s = smp[::every]
+            ax.plot(_km(s[:, 0]), _km(s[:, 1]), "o", ms=2.0, color=colour_of(v), label=f"UAV {v + 1}")
+    ax.set_xlim(_km(grid.xmin), _km(grid.xmax))
+    ax.set_ylim(_km(grid.ymin), _km(grid.ymax))
+    ax.set_title(title)
+    if tracks:
+        ax.legend(loc="upper left", fontsize=7, markerscale=2)
+    _colourbar(fig, ax, im)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path
+
+
+def comparison(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels) -> Path:
+    """Fig. 3(d): the final reconstruction beside the true plume."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    for ax, field, title in zip(axes, (rec_log10, true_log10), ("reconstruction (linear interpolation)", "true plume")):
+        im = draw_field(ax, grid, field, floor_log10, levels)
+        ax.set_title(title)
+    draw_true_contours(axes[0], grid, true_log10, levels)
+    _colourbar(fig, axes, im)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path
+
+
+def timeseries(path: Path, times_s, f1_by_level: dict, step_times_s, min_pair_m, max_pair_m, d_col, d_com) -> Path:
+    """Metrics over time: F1 per level, minimum pair distance, maximum pair distance vs d_com."""
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True, constrained_layout=True)
+    hours = np.asarray(times_s, dtype=float) / 3600
+    for i, (level, f1) in enumerate(f1_by_level.items()):
+        axes[0].plot(hours, f1, LEVEL_STYLES[i % len(LEVEL_STYLES)], marker="o", ms=3, label=f"{level:.0e} kg/m³")
+    axes[0].set_ylabel("F1")
+    axes[0].set_ylim(0, 1.02)
+    axes[0].legend(fontsize=8)
+    sh = np.asarray(step_times_s, dtype=float) / 3600
+    axes[1].plot(sh, min_pair_m, lw=0.7)
+    axes[1].axhline(d_col, color="r", ls="--", lw=0.8, label=f"d_col = {d_col:g} m")
+    axes[1].set_ylabel("min pair distance [m]")
+    axes[1].set_yscale("log")
+    axes[1].legend(fontsize=8)
+    axes[2].plot(sh, max_pair_m, lw=0.7)
+    axes[2].axhline(d_com, color="r", ls="--", lw=0.8, label=f"d_com = {d_com:g} m")
+    axes[2].set_ylabel("max pair distance [m]")
+    axes[2].set_xlabel("time [h]")
+    axes[2].legend(fontsize=8)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path

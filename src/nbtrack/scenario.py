@@ -1,0 +1,188 @@
+"""Validated scenarios (TOML) with the paper's defaults (Section IV).
+
+A scenario is everything a run depends on besides the plume field: the team, the levels,
+the sampler, the controller, the seed and the duration. A run is a function of its
+scenario (and field): same scenario, same results.
+
+>>> s = paper_scenario()
+>>> s.duration, len(s.vehicles)
+(23400.0, 3)
+
+Loading a file validates every field; a wrong key, type or range raises
+:class:`~nbtrack.errors.InputError` naming the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+import tomli_w
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import InputError
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class Vehicle(_Section):
+    """One UAV: where it starts and which level it tracks."""
+
+    start: tuple[float, float] = Field(description="start position (x, y), m")
+    level: float = Field(gt=0, description="assigned concentration level l_c, kg/m^3")
+    strategy: str | None = Field(default=None, description="sampling strategy; None: the scenario's")
+
+
+class Sampling(_Section):
+    """The adaptive sampler (Section III; paper values of IV-D, IV-B)."""
+
+    strategy: str = Field(default="paper", description="sampling strategy name")
+    action_range: float = Field(default=90.0, gt=0, description="d_act, half-width of the action area (eq. 15), m")
+    impact_range: float = Field(default=90.0, ge=0, description="d_imp, half-width of the impact area (eq. 14), m")
+    n_candidates: int = Field(default=6, ge=1, description="n_c, candidates of stage 1")
+    lifetime: float = Field(default=25.0, gt=0, description="T_life of a sampling point, s")
+    correlation: float = Field(default=0.1, ge=0, le=1, description="r_I, correlation within the impact area")
+    noise_variance: float = Field(default=1e-4, ge=0, description="sigma^2 of the measurement noise, (log10 units)^2")
+    dwell: float = Field(default=1.0, gt=0, description="N_m, time to process a sample, s")
+    floor: float = Field(default=1e-12, gt=0, description="concentration floor before the log, kg/m^3")
+
+
+class Control(_Section):
+    """The distributed MPC (Section II; paper values of IV-B, IV-C)."""
+
+    horizon: int = Field(default=5, ge=1, le=50, description="N, prediction horizon, steps")
+    sample_time: float = Field(default=1.0, gt=0, description="T_s, s")
+    v_max: float = Field(default=10.0, gt=0, description="maximum speed, m/s")
+    a_max: float = Field(default=3.0, gt=0, description="maximum acceleration, m/s^2")
+    n_gamma: int = Field(default=8, ge=3, le=64, description="faces of the polygonal distance/limit approximations")
+    d_com: float = Field(default=3000.0, gt=0, description="maximum pair distance kept by the MPC, m")
+    d_col: float = Field(default=20.0, gt=0, description="safety distance, m")
+    q_z: float = Field(default=10.0, ge=0, description="weight of the target distances")
+    q_delta: float = Field(default=6000.0, ge=0, description="penalty of a violated condition")
+    q_u: float = Field(default=0.1, ge=0, description="weight of the control effort")
+    n_max: int = Field(default=3, ge=1, le=8, description="most vehicles in a local subsystem")
+    time_limit: float = Field(default=1.0, gt=0, description="per-solve time limit, s")
+    formulation: Literal["paper", "fast"] = Field(default="paper", description="MILP formulation")
+
+    @model_validator(mode="after")
+    def _distances(self) -> "Control":
+        if self.d_col >= self.d_com:
+            raise InputError("control.d_col", self.d_col, f"< control.d_com = {self.d_com} m")
+        return self
+
+
+class Output(_Section):
+    """What the run records besides the always-written results."""
+
+    snapshot_hours: tuple[float, ...] = Field(
+        default=(1.5, 4.0), description="times of the Fig. 3(a)-(b) snapshots, h (the end is always drawn)"
+    )
+    metrics_interval: float = Field(default=900.0, gt=0, description="time between metric evaluations, s")
+    progress: bool = Field(default=True, description="show a progress bar")
+
+
+class Scenario(_Section):
+    """A whole mission."""
+
+    name: str = "paper"
+    seed: int = Field(default=1, ge=0, description="seed of every random choice")
+    duration: float = Field(default=6.5 * 3600, gt=0, description="T_sim, s")
+    plume: str = Field(default="default", description='"default" or a NetCDF/GeoTIFF file')
+    comm_range: float = Field(default=4000.0, gt=0, description="physical communication range, m")
+    vehicles: tuple[Vehicle, ...] = Field(min_length=1)
+    sampling: Sampling = Sampling()
+    control: Control = Control()
+    output: Output = Output()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Scenario":
+        if self.control.d_com > self.comm_range:
+            raise InputError("control.d_com", self.control.d_com, f"<= comm_range = {self.comm_range} m")
+        if self.duration < self.control.sample_time:
+            raise InputError("duration", self.duration, f">= control.sample_time = {self.control.sample_time} s")
+        return self
+
+    @property
+    def levels(self) -> tuple[float, ...]:
+        """The distinct assigned levels, ascending, kg/m^3."""
+        return tuple(sorted({v.level for v in self.vehicles}))
+
+    @property
+    def steps(self) -> int:
+        """Number of time steps of the run."""
+        return int(math.floor(self.duration / self.control.sample_time + 1e-9))
+
+    def replace(self, **changes) -> "Scenario":
+        """A validated copy with top-level fields changed (nested: pass whole sections or dicts)."""
+        data = self.model_dump()
+        data.update(changes)
+        return from_dict(data)
+
+
+#: Default start of the team: three UAVs 60 m apart in a low-concentration corner of the
+#: embedded plume's work area (set with the plume; see :mod:`nbtrack.plume`).
+PAPER_LEVELS = (1e-7, 1e-6, 1e-5)
+
+
+def paper_scenario() -> Scenario:
+    """The paper's scenario (Section IV): 3 UAVs, levels 1e-7, 1e-6, 1e-5 kg/m^3, 6.5 h."""
+    from .plume import DEFAULT_START  # the embedded plume's documented low-concentration start
+
+    vehicles = [Vehicle(start=tuple(p), level=lv) for p, lv in zip(DEFAULT_START, PAPER_LEVELS)]
+    return Scenario(vehicles=tuple(vehicles))
+
+
+# --- loading and dumping ------------------------------------------------------------
+def from_dict(data: dict, source: str | None = None) -> Scenario:
+    """Validate a dictionary into a :class:`Scenario`; errors name the field."""
+    if not isinstance(data, dict):
+        raise InputError("scenario", type(data).__name__, "a table of scenario fields", source)
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise _input_error(exc, source) from None
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError("scenario file", str(path), f"a readable TOML file ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("scenario file", str(path), f"valid TOML ({exc})") from None
+    return from_dict(data, source=str(path))
+
+
+def dumps(scenario: Scenario) -> str:
+    """The scenario as TOML, complete (every default written out) and re-loadable."""
+    data = scenario.model_dump(mode="json", exclude_none=True)
+    return tomli_w.dumps(data)
+
+
+def _input_error(exc: ValidationError, source: str | None) -> InputError:
+    errors = exc.errors()
+    first = errors[0]
+    own = first.get("ctx", {}).get("error")
+    if isinstance(own, InputError):  # raised by a cross-field check: already names its field
+        return InputError(own.field, own.value, own.allowed, source)
+    field = ".".join(_loc_part(p) for p in first["loc"]) or "scenario"
+    field = field.replace(".[", "[")
+    allowed = first["msg"].removeprefix("Value error, ")
+    if first["type"] == "extra_forbidden":
+        allowed = "a known field (this key is not one; check its spelling and section)"
+    more = f" (and {len(errors) - 1} more problem(s))" if len(errors) > 1 else ""
+    err = InputError(field, first.get("input"), allowed + more, source)
+    err.all_errors = errors
+    return err
+
+
+def _loc_part(part) -> str:
+    return f"[{part}]" if isinstance(part, int) else str(part)
