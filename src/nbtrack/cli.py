@@ -27,12 +27,100 @@ def _cmd_plume(args: argparse.Namespace) -> int:
     raise NbtrackError("nbtrack plume is being written")
 
 
+# --- nbtrack run / scenario / animate -------------------------------------------------
+def _add_run(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="fly a mission (default: the paper's scenario on the embedded plume)")
+    p.add_argument("scenario", nargs="?", type=Path, help="scenario TOML (default: the paper's)")
+    p.add_argument("--plume", help="NetCDF/GeoTIFF field to fly in instead of the scenario's")
+    p.add_argument("--hours", type=float, help="simulated duration, h (default: the scenario's)")
+    p.add_argument("--seed", type=int, help="seed (default: the scenario's)")
+    p.add_argument("--formulation", choices=("paper", "fast"), help="MILP formulation")
+    p.add_argument("--out", type=Path, help="results folder (default: a new folder under runs/)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
+
+
+def _resolved_scenario(args: argparse.Namespace):
+    from . import scenario as sc
+
+    scn = sc.load(args.scenario) if args.scenario else sc.paper_scenario()
+    changes = {}
+    if args.hours is not None:
+        changes["duration"] = args.hours * 3600.0
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    if args.plume is not None:
+        changes["plume"] = str(args.plume)
+    if getattr(args, "formulation", None):
+        changes["control"] = {**scn.control.model_dump(), "formulation": args.formulation}
+    return scn.replace(**changes) if changes else scn
+
+
+def _new_run_folder(name: str) -> Path:
+    import datetime
+
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{name}-{stamp}"
+    out, i = base, 1
+    while out.exists():
+        out, i = Path(f"{base}-{i}"), i + 1
+    return out
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .sim import run
+
+    scn = _resolved_scenario(args)
+    out = args.out or _new_run_folder(scn.name)
+    result = run(scn, out=out, progress=not args.quiet)
+    for w in result.metrics.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
+    print(_summary_table(result.metrics))
+    print(f"results: {result.out}")
+    return 0
+
+
+def _summary_table(m: dict) -> str:
+    rows = [f"{'level kg/m3':>12} {'F1':>6} {'IoU':>6} {'mean m':>8} {'p95 m':>8} {'max m':>8} {'cover':>6} {'on-lvl':>6}"]
+    for lv in m["levels"]:
+        rows.append(f"{lv['level']:>12.0e} {lv['f1']:>6.3f} {lv['iou']:>6.3f} {lv['contour_mean_m']:>8.1f} "
+                    f"{lv['contour_p95_m']:>8.1f} {lv['hausdorff_m']:>8.1f} {lv['coverage']:>6.3f} "
+                    f"{lv['on_level_share']:>6.3f}")
+    mpc = m["mpc"]
+    rows.append(f"connected {m['connectivity_share']:.3f}  within d_com {m['within_dcom_share']:.3f}  "
+                f"min pair {m['min_pair_distance_m']:.1f} m  samples {m['samples']}")
+    rows.append(f"MPC median {mpc['median_ms']:.2f} ms  p95 {mpc['p95_ms']:.2f} ms  max {mpc['max_ms']:.1f} ms  "
+                f"fallbacks {mpc['fallbacks']}/{mpc['solves']}")
+    rows.append(f"{m['sim_s'] / 3600:.2f} h simulated in {m['wall_s']:.1f} s wall "
+                f"(real-time factor {m['realtime_factor']:.0f})")
+    return "\n".join(rows)
+
+
+def _add_scenario(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("scenario", help="print or check a scenario")
+    p.add_argument("scenario", nargs="?", type=Path, help="scenario TOML to check (default: the paper's)")
+    p.add_argument("--dump", action="store_true", help="print the fully resolved scenario as TOML")
+    p.set_defaults(func=_cmd_scenario)
+
+
+def _cmd_scenario(args: argparse.Namespace) -> int:
+    from . import scenario as sc
+
+    scn = sc.load(args.scenario) if args.scenario else sc.paper_scenario()
+    if args.dump:
+        print(sc.dumps(scn), end="")
+    else:
+        print(f"{args.scenario or 'paper scenario'}: valid ({len(scn.vehicles)} vehicles, "
+              f"{scn.duration / 3600:g} h)")
+    return 0
+
+
 # --- parser ------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="nbtrack", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_plume,):
+    for add in (_add_plume, _add_run, _add_scenario,):
         add(sub)
     return parser
 

@@ -123,14 +123,13 @@ class Scenario(_Section):
         return from_dict(data)
 
 
-#: Default start of the team: three UAVs 60 m apart in a low-concentration corner of the
-#: embedded plume's work area (set with the plume; see :mod:`nbtrack.plume`).
-PAPER_LEVELS = (1e-7, 1e-6, 1e-5)
-
-
 def paper_scenario() -> Scenario:
-    """The paper's scenario (Section IV): 3 UAVs, levels 1e-7, 1e-6, 1e-5 kg/m^3, 6.5 h."""
-    from .plume import DEFAULT_START  # the embedded plume's documented low-concentration start
+    """The paper's scenario (Section IV): 3 UAVs, levels 1e-7, 1e-6, 1e-5 kg/m^3, 6.5 h.
+
+    The UAVs start in the embedded plume's documented low-concentration area
+    (:data:`nbtrack.plume.DEFAULT_START`).
+    """
+    from .plume import DEFAULT_START, PAPER_LEVELS
 
     vehicles = [Vehicle(start=tuple(p), level=lv) for p, lv in zip(DEFAULT_START, PAPER_LEVELS)]
     return Scenario(vehicles=tuple(vehicles))
