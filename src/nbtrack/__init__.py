@@ -17,3 +17,12 @@ Parts (each importable alone; only :mod:`nbtrack.sim` knows them all):
 """
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    """``nbtrack.run`` and ``nbtrack.Result`` without importing the whole package up front."""
+    if name in ("run", "Result"):
+        from . import sim
+
+        return getattr(sim, name)
+    raise AttributeError(f"module 'nbtrack' has no attribute {name!r}")
