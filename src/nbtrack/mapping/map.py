@@ -1,0 +1,212 @@
+"""A vehicle's probabilistic map: a set of samples in a spatial index (III-A, SPEC decision 2).
+
+The map never allocates per cell of the work area: it keeps the samples (records with a team-wide
+unique id) in growing column arrays plus a hash of coarse buckets, and computes cell statistics
+only for the window a query needs (:meth:`ProbabilisticMap.stats`). Memory therefore grows with
+the samples taken, not with the area (a 100 km x 100 km grid at 10 m costs nothing until sampled).
+
+Knowledge is a set of samples, so merging two maps is the union of their ids: commutative,
+associative and idempotent, and no sample is counted twice (SPEC decision 2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..grid import Grid
+from .estimate import CellStats, Estimator, ImpactAreaEstimator, SampleView, Window, literal_kernel
+
+#: Bits of a sample id below the vehicle number: id = vehicle * 2**ID_BITS + own sequence number.
+ID_BITS = 40
+
+_COLUMNS = (("id", np.int64), ("vehicle", np.int32), ("t", float), ("x", float), ("y", float),
+            ("z", float), ("iy", np.int64), ("ix", np.int64))
+
+
+def sample_id(vehicle: int, seq: int) -> int:
+    """Team-wide unique id of the ``seq``-th sample taken by ``vehicle``."""
+    return (int(vehicle) << ID_BITS) | int(seq)
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One measurement: ``z`` is the measured log10 concentration (kg m-3) at ``(x, y)`` m, time ``t`` s."""
+
+    id: int
+    vehicle: int
+    t: float
+    x: float
+    y: float
+    z: float
+
+
+class ProbabilisticMap:
+    """One vehicle's map of log10 concentration over ``grid`` (paper III-A).
+
+    Parameters
+    ----------
+    grid:
+        The work area and its cells (10 m in the paper).
+    vehicle:
+        Owner's vehicle number; ids of the samples it records are ``sample_id(vehicle, k)``.
+    sigma2:
+        Measurement-noise variance in (log10 units)^2 (paper: 1e-4; SPEC decision 1).
+    floor:
+        Concentration floor in kg m-3; the prior mean is ``log10(floor)`` with variance infinity.
+    estimator:
+        Default :class:`~nbtrack.mapping.estimate.Estimator` for :meth:`stats`; the paper's
+        literal impact area (d_imp = 90 m, r_I = 0.1) if omitted.
+    bucket_cells:
+        Edge of a spatial-index bucket in cells.
+    """
+
+    def __init__(self, grid: Grid, vehicle: int = 0, *, sigma2: float = 1e-4, floor: float = 1e-12,
+                 estimator: Estimator | None = None, bucket_cells: int = 32):
+        if not (math.isfinite(sigma2) and sigma2 > 0):
+            raise InputError("sigma2", sigma2, "a finite noise variance > 0 (log10 units)^2")
+        if not (math.isfinite(floor) and floor > 0):
+            raise InputError("floor", floor, "a finite concentration > 0 kg m-3")
+        if int(bucket_cells) != bucket_cells or bucket_cells < 1:
+            raise InputError("bucket_cells", bucket_cells, "an integer >= 1")
+        if not 0 <= int(vehicle) < 2 ** (62 - ID_BITS):
+            raise InputError("vehicle", vehicle, f"an integer in [0, {2 ** (62 - ID_BITS)})")
+        self.grid = grid
+        self.vehicle = int(vehicle)
+        self.sigma2 = float(sigma2)
+        self.floor = float(floor)
+        self.prior_mean = math.log10(floor)
+        self.estimator = estimator if estimator is not None else ImpactAreaEstimator(
+            literal_kernel(round(90.0 / grid.dx), 0.1))
+        self._bucket = int(bucket_cells)
+        self._cols = {name: np.empty(16, dtype=dt) for name, dt in _COLUMNS}
+        self._n = 0
+        self._row_of: dict[int, int] = {}
+        self._buckets: dict[tuple[int, int], list[int]] = {}
+        self._own_seq = 0
+
+    # --- size and contents ---------------------------------------------------------------
+    def __len__(self) -> int:
+        return self._n
+
+    def __contains__(self, sid: int) -> bool:
+        return int(sid) in self._row_of
+
+    @property
+    def ids(self) -> frozenset[int]:
+        """The ids of all samples the map holds."""
+        return frozenset(self._row_of)
+
+    def column(self, name: str) -> np.ndarray:
+        """A read-only view of one column (``id, vehicle, t, x, y, z, iy, ix``) in insertion order."""
+        view = self._cols[name][: self._n]
+        view.flags.writeable = False
+        return view
+
+    def samples(self) -> SampleView:
+        """All samples, sorted by id."""
+        return self._view(np.arange(self._n))
+
+    def sample_records(self) -> list[Sample]:
+        """All samples as :class:`Sample` records, sorted by id."""
+        v = self.samples()
+        return [Sample(int(i), int(ve), float(t), float(x), float(y), float(z))
+                for i, ve, t, x, y, z in zip(v.id, v.vehicle, v.t, v.x, v.y, v.z)]
+
+    # --- adding ------------------------------------------------------------------------------
+    def record(self, t: float, x: float, y: float, z: float) -> int:
+        """Add the owner's own new measurement (log10 value ``z`` at ``(x, y)`` m, time ``t`` s); its id."""
+        while sample_id(self.vehicle, self._own_seq) in self._row_of:
+            self._own_seq += 1
+        sid = sample_id(self.vehicle, self._own_seq)
+        self._own_seq += 1
+        self.add(Sample(sid, self.vehicle, t, x, y, z))
+        return sid
+
+    def add(self, sample: Sample) -> bool:
+        """Add one sample; False (and nothing changes) if its id is already known."""
+        if int(sample.id) in self._row_of:
+            return False
+        if not bool(self.grid.contains(sample.x, sample.y)):
+            raise InputError("sample.(x, y)", (sample.x, sample.y), f"a point inside the work area {self.grid.extent}")
+        if not math.isfinite(sample.z):
+            raise InputError("sample.z", sample.z, "a finite log10 concentration")
+        iy, ix = self.grid.cell_of(sample.x, sample.y)
+        self._append([sample.id], [sample.vehicle], [sample.t], [sample.x], [sample.y], [sample.z], [iy], [ix])
+        return True
+
+    def absorb(self, other: "ProbabilisticMap", start: int = 0, stop: int | None = None) -> int:
+        """Add the samples of ``other`` in its insertion rows ``[start, stop)`` that this map lacks.
+
+        Cost is proportional to ``stop - start``; returns how many were new. Both maps must share
+        the grid.
+        """
+        if other.grid != self.grid:
+            raise InputError("other.grid", other.grid, f"the same grid as this map ({self.grid})")
+        stop = other._n if stop is None else min(stop, other._n)
+        if stop <= start:
+            return 0
+        ids = other._cols["id"][start:stop]
+        rows = [start + k for k, sid in enumerate(ids.tolist()) if sid not in self._row_of]
+        if not rows:
+            return 0
+        r = np.asarray(rows)
+        self._append(*(other._cols[name][r] for name, _ in _COLUMNS))
+        return len(rows)
+
+    def merge(self, other: "ProbabilisticMap") -> int:
+        """Union with ``other``'s samples (in place); returns how many were new."""
+        return self.absorb(other, 0, None)
+
+    def copy(self) -> "ProbabilisticMap":
+        """An independent map with the same samples and settings."""
+        out = ProbabilisticMap(self.grid, self.vehicle, sigma2=self.sigma2, floor=self.floor,
+                               estimator=self.estimator, bucket_cells=self._bucket)
+        out.merge(self)
+        out._own_seq = self._own_seq
+        return out
+
+    def _append(self, sid, vehicle, t, x, y, z, iy, ix) -> None:
+        """Append rows (already de-duplicated and validated) and index them."""
+        k = len(sid)
+        if self._n + k > self._cols["id"].size:
+            cap = max(2 * self._cols["id"].size, self._n + k)
+            for name, dt in _COLUMNS:
+                grown = np.empty(cap, dtype=dt)
+                grown[: self._n] = self._cols[name][: self._n]
+                self._cols[name] = grown
+        lo, hi = self._n, self._n + k
+        for (name, _), vals in zip(_COLUMNS, (sid, vehicle, t, x, y, z, iy, ix)):
+            self._cols[name][lo:hi] = vals
+        b = self._bucket
+        for row, s, cy, cx in zip(range(lo, hi), self._cols["id"][lo:hi].tolist(),
+                                  self._cols["iy"][lo:hi].tolist(), self._cols["ix"][lo:hi].tolist()):
+            self._row_of[s] = row
+            self._buckets.setdefault((cy // b, cx // b), []).append(row)
+        self._n = hi
+
+    # --- queries ---------------------------------------------------------------------------
+    def samples_in(self, window: Window) -> SampleView:
+        """The samples whose cell lies in ``window`` (which may extend beyond the grid), by id."""
+        b = self._bucket
+        rows: list[int] = []
+        for by in range(window.iy0 // b, (window.iy1 - 1) // b + 1):
+            for bx in range(window.ix0 // b, (window.ix1 - 1) // b + 1):
+                rows.extend(self._buckets.get((by, bx), ()))
+        r = np.asarray(rows, dtype=np.int64)
+        iy, ix = self._cols["iy"][r], self._cols["ix"][r]
+        keep = (iy >= window.iy0) & (iy < window.iy1) & (ix >= window.ix0) & (ix < window.ix1)
+        return self._view(r[keep])
+
+    def stats(self, window: Window, estimator: Estimator | None = None) -> CellStats:
+        """Cell statistics (mean, variance of log10 c) over ``window`` from the samples that reach it."""
+        est = estimator if estimator is not None else self.estimator
+        return est.estimate(self.samples_in(window.grown(est.reach)), window, self.sigma2, self.prior_mean)
+
+    def _view(self, rows: np.ndarray) -> SampleView:
+        """Columns of ``rows`` sorted by id."""
+        rows = rows[np.argsort(self._cols["id"][rows], kind="stable")]
+        return SampleView(*(self._cols[name][rows] for name, _ in _COLUMNS))
