@@ -1,0 +1,169 @@
+"""The distributed model-predictive controller (paper Section II-B).
+
+Each vehicle has its own :class:`VehicleController`. Per time step it selects its local
+subsystem from what it can know (the vehicles within communication range, nearest first,
+at most ``n_max`` including itself, SPEC decision 6), solves that subsystem's MILP and
+applies only its own first input. Models for every subsystem size 1..n_max are built once
+at start-up. A failed or timed-out solve never raises: the controller applies the shifted
+previous plan if it is still admissible, else it brakes within the limits.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from .formulation import Formulation, make_formulation
+from .params import MPCParams
+from .tracking import TrackingModel, build_tracking_model, directions
+
+
+def double_integrator_step(states: np.ndarray, inputs: np.ndarray, T: float) -> np.ndarray:
+    """True vehicle motion over one step: ``p+ = p + T v + T^2/2 a``, ``v+ = v + T a``.
+
+    ``states`` (n, 4) rows ``(x, y, vx, vy)`` in m and m/s, ``inputs`` (n, 2) in m/s^2,
+    ``T`` in s. Returns a new (n, 4) array.
+    """
+    st = np.asarray(states, dtype=float).reshape(-1, 4)
+    a = np.asarray(inputs, dtype=float).reshape(-1, 2)
+    out = st.copy()
+    out[:, :2] += T * st[:, 2:] + 0.5 * T * T * a
+    out[:, 2:] += T * a
+    return out
+
+
+def select_subsystem(v: int, positions: np.ndarray, comm_range: float, n_max: int) -> np.ndarray:
+    """Indices of vehicle ``v``'s subsystem: ``v`` first, then the vehicles within
+    ``comm_range`` (m) of it, nearest first (ties by index), at most ``n_max`` in all."""
+    pos = np.asarray(positions, dtype=float).reshape(-1, 2)
+    dist = np.hypot(*(pos - pos[v]).T)
+    others = [j for j in np.lexsort((np.arange(len(pos)), dist)) if j != v and dist[j] <= comm_range]
+    return np.array([v] + others[: n_max - 1], dtype=np.int64)
+
+
+def brake_input(velocity: np.ndarray, params: MPCParams) -> np.ndarray:
+    """Acceleration (m/s^2) that slows ``velocity`` (m/s) along itself, inside the
+    acceleration polygon; the new speed is a shrunk copy of the old, so it stays admissible."""
+    vel = np.asarray(velocity, dtype=float)
+    a = -vel / params.T_s
+    norm = float(np.hypot(*a))
+    limit = params.a_face  # radius of the circle inscribed in the acceleration polygon
+    return a if norm <= limit else a * (limit / norm)
+
+
+def _admissible(vel: np.ndarray, a: np.ndarray, params: MPCParams, tol: float = 1e-9) -> bool:
+    """True when ``a`` and ``vel + T a`` lie inside their polygons (eqs. vlim, alim)."""
+    s, c = directions(params.n_gamma)
+    v1 = vel + params.T_s * a
+    return bool(np.all(a[0] * s + a[1] * c <= params.a_face + tol)
+                and np.all(v1[0] * s + v1[1] * c <= params.v_face + tol))
+
+
+@dataclass(frozen=True)
+class SolveInfo:
+    """Statistics of one controller step.
+
+    ``status``: the solver's status ("optimal", "time_limit", "infeasible", "error: ...").
+    ``objective``: MILP objective of the applied plan (nan on fallback).
+    ``solve_time_s``: wall time of the whole step (selection, model update, solve) in s.
+    ``fallback``: True when the input is not from this step's solve; ``fallback_reason``
+    says which fallback ("shifted plan" / "brake") and why. ``vehicles``: global indices of
+    the subsystem, the controlled vehicle first.
+    """
+
+    status: str
+    objective: float
+    solve_time_s: float
+    fallback: bool
+    fallback_reason: str | None
+    subsystem_size: int
+    n_binaries: int
+    vehicles: tuple[int, ...]
+    nodes: int = 0
+
+
+class VehicleController:
+    """The controller of one vehicle: a solver per subsystem size and its previous plan."""
+
+    def __init__(self, params: MPCParams, models: dict[int, TrackingModel]):
+        self.params = params
+        self._models = models
+        self._forms: dict[int, Formulation] = {}
+        self._plan: np.ndarray | None = None  # own planned inputs (N, 2) of the last solve
+        self._age = 0  # steps since that plan was made
+
+    def _formulation(self, n: int) -> Formulation:
+        if n not in self._forms:
+            self._forms[n] = make_formulation(self._models[n], self.params)
+        return self._forms[n]
+
+    def control(self, states: np.ndarray, targets: np.ndarray,
+                vehicles: tuple[int, ...] | None = None) -> tuple[np.ndarray, SolveInfo]:
+        """First input (2,) of the own vehicle (row 0) for the subsystem ``states`` (n, 4)
+        and ``targets`` (n, 2), and the step's :class:`SolveInfo`."""
+        t0 = time.perf_counter()
+        st = np.asarray(states, dtype=float).reshape(-1, 4)
+        tg = np.asarray(targets, dtype=float).reshape(-1, 2)
+        n = st.shape[0]
+        if n not in self._models:
+            raise InputError("subsystem size", n, f"1..{max(self._models)} vehicles")
+        vehicles = tuple(range(n)) if vehicles is None else tuple(vehicles)
+        form = self._formulation(n)
+        res, plan_inputs = form.solve(st, tg)
+        if res.has_solution and plan_inputs is not None and np.all(np.isfinite(plan_inputs)):
+            self._plan, self._age = plan_inputs, 0
+            u = plan_inputs[0].copy()
+            return u, SolveInfo(res.status, res.objective, time.perf_counter() - t0, False, None,
+                                n, form.n_binaries, vehicles, res.nodes)
+        u, reason = self._fallback(st[0, 2:], res.status)
+        return u, SolveInfo(res.status, float("nan"), time.perf_counter() - t0, True, reason,
+                            n, form.n_binaries, vehicles, res.nodes)
+
+    def _fallback(self, vel: np.ndarray, status: str) -> tuple[np.ndarray, str]:
+        """The shifted previous plan if admissible, else braking."""
+        self._age += 1
+        if self._plan is not None and self._age < len(self._plan):
+            u = self._plan[self._age].copy()
+            if _admissible(vel, u, self.params):
+                return u, f"shifted plan ({status})"
+        self._plan = None
+        return brake_input(vel, self.params), f"brake ({status})"
+
+
+class DistributedMPC:
+    """One :class:`VehicleController` per vehicle over shared models of sizes 1..n_max."""
+
+    def __init__(self, params: MPCParams | None = None):
+        self.params = MPCParams() if params is None else params
+        self.models = {n: build_tracking_model(n, self.params)
+                       for n in range(1, self.params.n_max + 1)}
+        self._controllers: dict[int, VehicleController] = {}
+
+    def controller(self, v: int) -> VehicleController:
+        """Vehicle ``v``'s controller (created on first use)."""
+        if v not in self._controllers:
+            self._controllers[v] = VehicleController(self.params, self.models)
+        return self._controllers[v]
+
+    def control(self, v: int, states: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, SolveInfo]:
+        """Vehicle ``v``'s input (2,) in m/s^2 from all ``states`` (n, 4) and ``targets``
+        (n, 2), of which it uses only the vehicles within ``comm_range``."""
+        st = np.asarray(states, dtype=float).reshape(-1, 4)
+        tg = np.asarray(targets, dtype=float).reshape(-1, 2)
+        if not 0 <= v < st.shape[0] or tg.shape[0] != st.shape[0]:
+            raise InputError("v", v, f"a vehicle index 0..{st.shape[0] - 1} with one target each")
+        idx = select_subsystem(v, st[:, :2], self.params.comm_range, self.params.n_max)
+        return self.controller(v).control(st[idx], tg[idx], tuple(int(i) for i in idx))
+
+    def step(self, states: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, list[SolveInfo]]:
+        """Inputs (n, 2) of all vehicles for one time step, each from its own controller."""
+        st = np.asarray(states, dtype=float).reshape(-1, 4)
+        out = np.zeros((st.shape[0], 2))
+        infos = []
+        for v in range(st.shape[0]):
+            out[v], info = self.control(v, st, targets)
+            infos.append(info)
+        return out, infos

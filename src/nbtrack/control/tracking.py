@@ -1,0 +1,268 @@
+"""The MLD model of a subsystem of n cooperating vehicles (paper Section II-C, eqs. 2-13).
+
+State ``x`` (6n): per vehicle ``(px, py, vx, vy)`` (m, m/s), then every vehicle's target
+``(xs, ys)`` (m), which stays constant (eq. 2 plus identity rows), so per step only the
+initial state changes. Input ``u`` (2n): accelerations ``(ax, ay)`` (m/s^2).
+``z`` (n): the polygonal distances ``d_vs`` of each vehicle to its own target (eq. 3).
+``delta``: per pair ``i < j`` (lexicographic) the block
+``[b_com^1..b_com^ng, b_col^1..b_col^ng, b_col]`` (eqs. 4-12), 2 n_gamma + 1 binaries.
+
+Rows of (1d), with the labels used for size reports:
+``dist`` (3), ``com_upper`` (5), ``com_lower`` (6), ``col_upper`` (9), ``col_lower`` (10),
+``colsum_upper`` (11), ``colsum_lower`` (12), and the limits ``vlim`` (speed of x^{k+1},
+polygon inscribed in |v| <= v_max) and ``alim`` (polygon inscribed in |a| <= a_max).
+Predicted positions x^1..x^N stay in the work area, which makes the Big-M constants valid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+from math import comb
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from .cftoc import CFTOC, MILPArrays, transcribe
+from .mld import MLDSystem, make_mld
+from .params import MPCParams
+
+PAPER_LABELS = ("dist", "com_upper", "com_lower", "col_upper", "col_lower",
+                "colsum_upper", "colsum_lower")
+LIMIT_LABELS = ("vlim", "alim")
+
+
+def directions(n_gamma: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(sin_gamma, cos_gamma)`` for gamma = 1..n_gamma (eq. 3)."""
+    ang = 2.0 * np.pi * np.arange(1, n_gamma + 1) / n_gamma
+    return np.sin(ang), np.cos(ang)
+
+
+def polygonal_norm(w: np.ndarray, n_gamma: int) -> np.ndarray:
+    """max_gamma of the projections of vectors ``w`` (..., 2): the distance of eq. 3 (m)."""
+    s, c = directions(n_gamma)
+    w = np.asarray(w, dtype=float)
+    return np.max(w[..., :1] * s + w[..., 1:2] * c, axis=-1)
+
+
+def pairs(n: int) -> list[tuple[int, int]]:
+    """Vehicle pairs i < j in the order of the delta blocks."""
+    return list(combinations(range(n), 2))
+
+
+def big_m(params: MPCParams) -> dict[str, float]:
+    """Paper-form Big-M / small-m constants from the work-area bounds (eqs. 5-12).
+
+    The projection of a difference of two positions in the work area onto any face
+    direction lies in [-R, R] with R = max_gamma(W |sin| + H |cos|).
+    """
+    s, c = directions(params.n_gamma)
+    W, H = params.xmax - params.xmin, params.ymax - params.ymin
+    R = float(np.max(W * np.abs(s) + H * np.abs(c)))
+    return {"M1": R - params.d_com, "m1": -R - params.d_com,
+            "M2": R - params.d_col, "m2": -R - params.d_col,
+            "M3": float(params.n_gamma), "m3": 0.0}
+
+
+class _Rows:
+    """Collects rows ``a_d delta + a_z z + a_u u + a_x x <= rhs`` of (1d)."""
+
+    def __init__(self, nx: int, nu: int, nd: int, nz: int) -> None:
+        self.shape = {"d": nd, "z": nz, "u": nu, "x": nx}
+        self.ent = {k: ([], [], []) for k in self.shape}
+        self.rhs: list[float] = []
+        self.labels: list[str] = []
+
+    def add(self, label: str, rhs: float, **terms: dict[int, float]) -> None:
+        """Add one row; ``terms`` maps block name ('d','z','u','x') to {index: coefficient}."""
+        r = len(self.rhs)
+        for block, coeffs in terms.items():
+            rows, cols, vals = self.ent[block]
+            for j, v in coeffs.items():
+                if v != 0.0:
+                    rows.append(r)
+                    cols.append(j)
+                    vals.append(float(v))
+        self.rhs.append(float(rhs))
+        self.labels.append(label)
+
+    def matrix(self, block: str) -> sp.csr_array:
+        rows, cols, vals = self.ent[block]
+        return sp.csr_array((vals, (rows, cols)), shape=(len(self.rhs), self.shape[block]))
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Index helpers of the state and delta vectors of an n-vehicle subsystem."""
+
+    n: int
+    n_gamma: int
+
+    @property
+    def nx(self) -> int:
+        return 6 * self.n
+
+    @property
+    def n_pairs(self) -> int:
+        return comb(self.n, 2)
+
+    @property
+    def nd(self) -> int:
+        return self.n_pairs * (2 * self.n_gamma + 1)
+
+    def pos(self, v: int) -> tuple[int, int]:
+        return 4 * v, 4 * v + 1
+
+    def vel(self, v: int) -> tuple[int, int]:
+        return 4 * v + 2, 4 * v + 3
+
+    def target(self, v: int) -> tuple[int, int]:
+        return 4 * self.n + 2 * v, 4 * self.n + 2 * v + 1
+
+    def com(self, p: int, g: int) -> int:
+        return p * (2 * self.n_gamma + 1) + g
+
+    def colg(self, p: int, g: int) -> int:
+        return p * (2 * self.n_gamma + 1) + self.n_gamma + g
+
+    def col(self, p: int) -> int:
+        return p * (2 * self.n_gamma + 1) + 2 * self.n_gamma
+
+
+def build_mld(n: int, params: MPCParams) -> MLDSystem:
+    """The MLD system (1b)-(1d) of an n-vehicle subsystem, paper form (eqs. 2-12)."""
+    if n < 1:
+        raise InputError("n", n, "at least one vehicle")
+    L, T, ng = Layout(n, params.n_gamma), params.T_s, params.n_gamma
+    s, c = directions(ng)
+    Av = np.array([[1, 0, T, 0], [0, 1, 0, T], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=float)
+    Bv = np.array([[T * T / 2, 0], [0, T * T / 2], [T, 0], [0, T]])
+    A = sp.block_diag([sp.kron(sp.eye_array(n), Av), sp.eye_array(2 * n)], format="csr")
+    B1 = sp.vstack([sp.kron(sp.eye_array(n), Bv), sp.csr_array((2 * n, 2 * n))], format="csr")
+    R = _Rows(L.nx, 2 * n, L.nd, n)
+    bm, e = big_m(params), params.eps
+    for v in range(n):  # eq. 3: projection of (p_v - target_v) <= d_v
+        (px, py), (tx, ty) = L.pos(v), L.target(v)
+        for g in range(ng):
+            R.add("dist", 0.0, x={px: s[g], py: c[g], tx: -s[g], ty: -c[g]}, z={v: -1.0})
+    for p, (i, j) in enumerate(pairs(n)):
+        (xi, yi), (xj, yj) = L.pos(i), L.pos(j)
+        for g in range(ng):
+            proj = {xi: s[g], yi: c[g], xj: -s[g], yj: -c[g]}
+            neg = {k: -v for k, v in proj.items()}
+            # eq. 5: g1 <= M1 b_com ; eq. 6: g1 >= eps + (m1 - eps)(1 - b_com)
+            R.add("com_upper", params.d_com, x=proj, d={L.com(p, g): -bm["M1"]})
+            R.add("com_lower", -params.d_com - bm["m1"], x=neg, d={L.com(p, g): e - bm["m1"]})
+            # eq. 9: g2 <= M2 (1 - b) ; eq. 10: g2 >= eps + (m2 - eps) b
+            R.add("col_upper", params.d_col + bm["M2"], x=proj, d={L.colg(p, g): bm["M2"]})
+            R.add("col_lower", -params.d_col - e, x=neg, d={L.colg(p, g): bm["m2"] - e})
+        sum_b = {L.colg(p, g): 1.0 for g in range(ng)}
+        # eq. 11: ng - sum b <= M3 (1 - b_col) ; eq. 12: ng - sum b >= eps + (m3 - eps) b_col
+        R.add("colsum_upper", bm["M3"] - ng,
+              d={**{k: -1.0 for k in sum_b}, L.col(p): bm["M3"]})
+        R.add("colsum_lower", ng - e, d={**sum_b, L.col(p): bm["m3"] - e})
+    for v in range(n):  # speed of x^{k+1} = v^k + T a^k, and acceleration, inside polygons
+        (vx, vy), (ax, ay) = L.vel(v), (2 * v, 2 * v + 1)
+        for g in range(ng):
+            R.add("vlim", params.v_face, x={vx: s[g], vy: c[g]}, u={ax: T * s[g], ay: T * c[g]})
+    for v in range(n):
+        for g in range(ng):
+            R.add("alim", params.a_face, u={2 * v: s[g], 2 * v + 1: c[g]})
+    # (1d) is E2 d + E3 z <= E1 u + E4 x + E5, the rows are a_d d + a_z z + a_u u + a_x x <= rhs
+    return make_mld(A, B1, nd=L.nd, nz=n, E1=-R.matrix("u"), E2=R.matrix("d"),
+                    E3=R.matrix("z"), E4=-R.matrix("x"), E5=np.array(R.rhs),
+                    row_labels=R.labels)
+
+
+def build_cftoc(n: int, params: MPCParams, mld: MLDSystem | None = None) -> CFTOC:
+    """Problem (1) with the cost of eq. 13 for an n-vehicle subsystem."""
+    mld = build_mld(n, params) if mld is None else mld
+    L = Layout(n, params.n_gamma)
+    pen = []
+    for p in range(L.n_pairs):  # eq. 13: q_delta (b_col + sum_gamma b_com), pairs i < j
+        pen += [L.com(p, g) for g in range(params.n_gamma)] + [L.col(p)]
+    Q2 = sp.csr_array((np.full(len(pen), params.q_delta), (np.arange(len(pen)), pen)),
+                      shape=(len(pen), L.nd))
+    x_lb, x_ub = np.full(L.nx, -np.inf), np.full(L.nx, np.inf)
+    for v in range(n):
+        (px, py) = L.pos(v)
+        x_lb[px], x_ub[px] = params.xmin, params.xmax
+        x_lb[py], x_ub[py] = params.ymin, params.ymax
+    return CFTOC(mld=mld, N=params.N, Q1=params.q_u * sp.eye_array(2 * n, format="csr"),
+                 Q2=Q2, Q3=params.q_z * sp.eye_array(n, format="csr"),
+                 x_lb=x_lb, x_ub=x_ub, z_lb=np.zeros(n))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A decoded solution over the horizon.
+
+    ``states`` (N+1, n, 4), ``inputs`` (N, n, 2), ``d`` (N, n) target distances (m),
+    ``b_com`` / ``b_col_g`` (N, pairs, n_gamma) and ``b_col`` (N, pairs), rounded to 0/1.
+    """
+
+    states: np.ndarray
+    inputs: np.ndarray
+    d: np.ndarray
+    b_com: np.ndarray
+    b_col_g: np.ndarray
+    b_col: np.ndarray
+
+
+@dataclass(frozen=True)
+class TrackingModel:
+    """The paper-form model of an n-vehicle subsystem and its MILP, built once."""
+
+    n: int
+    params: MPCParams
+    mld: MLDSystem
+    cftoc: CFTOC
+    milp: MILPArrays
+
+    @property
+    def layout(self) -> Layout:
+        return Layout(self.n, self.params.n_gamma)
+
+    def initial_state(self, states: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """MLD state x^0 from vehicle states (n, 4) and targets (n, 2)."""
+        st = np.asarray(states, dtype=float).reshape(self.n, 4)
+        tg = np.asarray(targets, dtype=float).reshape(self.n, 2)
+        if not (np.all(np.isfinite(st)) and np.all(np.isfinite(tg))):
+            raise InputError("states", "non-finite", "finite states and targets")
+        return np.concatenate([st.ravel(), tg.ravel()])
+
+    def counts(self) -> dict[str, int]:
+        """Problem size: the paper's inequalities and binaries per step, and the totals."""
+        per_step = {lab: self.mld.count(lab) for lab in PAPER_LABELS + LIMIT_LABELS}
+        return {
+            "ineq_per_step": sum(per_step[lab] for lab in PAPER_LABELS),
+            "limit_rows_per_step": sum(per_step[lab] for lab in LIMIT_LABELS),
+            "binaries_per_step": self.mld.nd,
+            **{f"rows_{k}": v for k, v in per_step.items()},
+            "n_rows": self.milp.n_rows, "n_cols": self.milp.n_cols,
+            "n_binaries": self.milp.n_binaries,
+        }
+
+    def decode(self, sol: np.ndarray) -> Plan:
+        """Split a MILP column vector into a :class:`Plan`."""
+        m, n, N = self.milp, self.n, self.params.N
+        L, ng = self.layout, self.params.n_gamma
+        xs = sol[m.x_cols][:, :4 * n].reshape(N + 1, n, 4)
+        us = sol[m.u_cols].reshape(N, n, 2)
+        d = np.rint(sol[m.d_cols]).reshape(N, L.n_pairs, 2 * ng + 1)
+        return Plan(states=xs, inputs=us, d=sol[m.z_cols], b_com=d[:, :, :ng],
+                    b_col_g=d[:, :, ng:2 * ng], b_col=d[:, :, 2 * ng])
+
+
+def build_tracking_model(n: int, params: MPCParams) -> TrackingModel:
+    """Build the paper-form tracking model of an n-vehicle subsystem."""
+    mld = build_mld(n, params)
+    prob = build_cftoc(n, params, mld)
+    return TrackingModel(n=n, params=params, mld=mld, cftoc=prob, milp=transcribe(prob))
+
+
+def paper_counts(n: int, n_gamma: int) -> tuple[int, int]:
+    """The paper's formula: (inequalities, binaries) per step (Section II-C, problem size)."""
+    c2 = comb(n, 2)
+    return n * n_gamma + 4 * n_gamma * c2 + 2 * c2, c2 * (2 * n_gamma + 1)
