@@ -217,13 +217,17 @@ class ImpactAreaEstimator:
     def estimate(self, samples: SampleView, window: Window, sigma2: float, prior_mean: float) -> CellStats:
         """Precision and information sums over the window (eq. 14 square), then mean/variance."""
         k = self.kernel
+        if len(samples) == 0:
+            zero = np.zeros(window.shape)
+            return stats_from_information(window, zero, zero, prior_mean)
         a, in_y = _factor_rows(k.u, window.iy, samples.iy, k.h)  # (rank, K, rows)
         b, in_x = _factor_rows(k.v, window.ix, samples.ix, k.h)  # (rank, K, cols)
         rank, n = a.shape[0], a.shape[1]
-        a2 = a.reshape(rank * n, -1)
-        b2 = b.reshape(rank * n, -1)
+        rows, cols = window.shape
+        a2 = a.reshape(rank * n, rows)
+        b2 = b.reshape(rank * n, cols)
         precision = (a2.T @ b2) / sigma2
-        information = ((a * samples.z[None, :, None]).reshape(rank * n, -1).T @ b2) / sigma2
+        information = ((a * samples.z[None, :, None]).reshape(rank * n, rows).T @ b2) / sigma2
         reached = in_y.T.astype(float) @ in_x.astype(float)  # samples whose square covers the cell
         precision = np.where(reached > 0, precision, 0.0)  # keeps "never reached" exact (var = inf)
         return stats_from_information(window, precision, information, prior_mean)
