@@ -24,7 +24,29 @@ def _add_plume(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_plume(args: argparse.Namespace) -> int:
-    raise NbtrackError("nbtrack plume is being written")
+    """Load (or generate) the field, print its level geometry, write --out/--png."""
+    from . import plume
+
+    if args.field:
+        fld, starts, source = plume.read_field(args.field), None, None
+    else:
+        p = plume.DEFAULT_PLUME
+        fld, starts, source = plume.default_plume(), plume.DEFAULT_START, (p.source_x, p.source_y)
+    print(fld)
+    for level in plume.PAPER_LEVELS:
+        r = fld.level_region(level)
+        state = "closed" if r.closed else "NOT closed"
+        print(f"  {level:.0e} kg m-3: {state}, {r.cells * fld.grid.dx ** 2 / 1e6:.3g} km2, "
+              f"{r.margin:.0f} m from the border, {r.width:.0f} m wide")
+    if starts is not None:
+        print("  start positions (m): " + ", ".join(f"({x:g}, {y:g})" for x, y in starts))
+    if args.out:
+        print(f"wrote {plume.write_field(fld, args.out)}")
+    if args.png:
+        from .plume.plot import plot_field
+
+        print(f"wrote {plot_field(fld, args.png, plume.PAPER_LEVELS, starts=starts, source=source)}")
+    return 0
 
 
 # --- nbtrack run / scenario / animate -------------------------------------------------
@@ -115,12 +137,31 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- nbtrack milp-export --------------------------------------------------------------
+def _add_milp_export(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("milp-export", help="write one controller step's MILP to MPS and print its solve")
+    p.add_argument("state", type=Path, help="STATE.json: the subsystem's vehicles, controlled one first")
+    p.add_argument("--out", type=Path, required=True, help="MPS (or .lp) file to write")
+    p.add_argument("--formulation", choices=("paper", "fast"), help="MILP formulation (default: paper)")
+    p.set_defaults(func=_cmd_milp_export)
+
+
+def _cmd_milp_export(args: argparse.Namespace) -> int:
+    import json
+
+    from .control.export import export_step, load_state
+
+    summary = export_step(load_state(args.state), args.out, args.formulation, str(args.state))
+    print(json.dumps(summary))
+    return 0 if summary["objective"] is not None else 1
+
+
 # --- parser ------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="nbtrack", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_plume, _add_run, _add_scenario,):
+    for add in (_add_plume, _add_run, _add_scenario, _add_milp_export,):
         add(sub)
     return parser
 
