@@ -156,12 +156,33 @@ def _cmd_milp_export(args: argparse.Namespace) -> int:
     return 0 if summary["objective"] is not None else 1
 
 
+# --- nbtrack ablate --------------------------------------------------------------
+def _add_ablate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("ablate", help="sampler harness: one vehicle, no controller, each sampler and level")
+    p.add_argument("--hours", type=float, default=2.0, help="flight time per run, h (default 2)")
+    p.add_argument("--seeds", type=int, default=5, help="runs per start, level and sampler (default 5)")
+    p.add_argument("--samplers", default="paper,random", help="comma-separated sampler names (default paper,random)")
+    p.add_argument("--out", type=Path, default=Path("ablate"), help="folder for CSV, markdown and track pictures")
+    p.set_defaults(func=_cmd_ablate)
+
+
+def _cmd_ablate(args: argparse.Namespace) -> int:
+    from .sampling.harness import HarnessConfig, ablate, markdown_table
+
+    names = tuple(n.strip() for n in args.samplers.split(",") if n.strip())
+    config = HarnessConfig(hours=args.hours, seeds=args.seeds, samplers=names)
+    _, rows, wall = ablate(None, config, args.out)
+    print(markdown_table(rows), end="")
+    print(f"{len(rows) * config.seeds} flights in {wall:.1f} s; report in {args.out}/")
+    return 0
+
+
 # --- parser ------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="nbtrack", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_plume, _add_run, _add_scenario, _add_milp_export,):
+    for add in (_add_plume, _add_run, _add_scenario, _add_milp_export, _add_ablate,):
         add(sub)
     return parser
 
