@@ -25,8 +25,10 @@ class Formulation(Protocol):
     n_binaries: int
     last_plan: Plan | None
 
-    def solve(self, states: np.ndarray, targets: np.ndarray) -> tuple[SolveResult, np.ndarray | None]:
-        """Solve for subsystem ``states`` (n, 4) and ``targets`` (n, 2)."""
+    def solve(self, states: np.ndarray, targets: np.ndarray,
+              own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
+        """Solve for subsystem ``states`` (n, 4) and ``targets`` (n, 2); return the result
+        and the planned inputs (N, 2) of vehicle ``own`` (None without a solution)."""
         ...
 
     def write(self, path: str, states: np.ndarray, targets: np.ndarray) -> SolveResult:
@@ -43,14 +45,14 @@ class PaperFormulation:
         self.n_binaries = model.milp.n_binaries
         self.last_plan: Plan | None = None
 
-    def solve(self, states, targets) -> tuple[SolveResult, np.ndarray | None]:
-        """Solve the step; returns the result and the own vehicle's inputs (N, 2)."""
+    def solve(self, states, targets, own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
+        """Solve the step; returns the result and vehicle ``own``'s inputs (N, 2)."""
         res = self.solver.solve(self.model.initial_state(states, targets))
         if not res.has_solution:
             self.last_plan = None
             return res, None
         self.last_plan = self.model.decode(res.x)
-        return res, self.last_plan.inputs[:, 0, :].copy()
+        return res, self.last_plan.inputs[:, own, :].copy()
 
     def write(self, path: str, states, targets) -> SolveResult:
         """Solve the step, then write its MILP (initial state fixed by bounds) to ``path``."""

@@ -100,10 +100,10 @@ class VehicleController:
             self._forms[n] = make_formulation(self._models[n], self.params)
         return self._forms[n]
 
-    def control(self, states: np.ndarray, targets: np.ndarray,
+    def control(self, states: np.ndarray, targets: np.ndarray, own: int = 0,
                 vehicles: tuple[int, ...] | None = None) -> tuple[np.ndarray, SolveInfo]:
-        """First input (2,) of the own vehicle (row 0) for the subsystem ``states`` (n, 4)
-        and ``targets`` (n, 2), and the step's :class:`SolveInfo`."""
+        """First input (2,) of the own vehicle (row ``own``) for the subsystem ``states``
+        (n, 4) and ``targets`` (n, 2), and the step's :class:`SolveInfo`."""
         t0 = time.perf_counter()
         st = np.asarray(states, dtype=float).reshape(-1, 4)
         tg = np.asarray(targets, dtype=float).reshape(-1, 2)
@@ -112,13 +112,13 @@ class VehicleController:
             raise InputError("subsystem size", n, f"1..{max(self._models)} vehicles")
         vehicles = tuple(range(n)) if vehicles is None else tuple(vehicles)
         form = self._formulation(n)
-        res, plan_inputs = form.solve(st, tg)
+        res, plan_inputs = form.solve(st, tg, own)
         if res.has_solution and plan_inputs is not None and np.all(np.isfinite(plan_inputs)):
             self._plan, self._age = plan_inputs, 0
             u = plan_inputs[0].copy()
             return u, SolveInfo(res.status, res.objective, time.perf_counter() - t0, False, None,
                                 n, form.n_binaries, vehicles, res.nodes)
-        u, reason = self._fallback(st[0, 2:], res.status)
+        u, reason = self._fallback(st[own, 2:], res.status)
         return u, SolveInfo(res.status, float("nan"), time.perf_counter() - t0, True, reason,
                             n, form.n_binaries, vehicles, res.nodes)
 
@@ -156,7 +156,11 @@ class DistributedMPC:
         if not 0 <= v < st.shape[0] or tg.shape[0] != st.shape[0]:
             raise InputError("v", v, f"a vehicle index 0..{st.shape[0] - 1} with one target each")
         idx = select_subsystem(v, st[:, :2], self.params.comm_range, self.params.n_max)
-        return self.controller(v).control(st[idx], tg[idx], tuple(int(i) for i in idx))
+        # the model orders the subsystem by vehicle index, so two vehicles with the same
+        # subsystem solve the same MILP and break ties (degenerate optima) the same way
+        order = np.sort(idx)
+        own = int(np.searchsorted(order, v))
+        return self.controller(v).control(st[order], tg[order], own, tuple(int(i) for i in idx))
 
     def step(self, states: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, list[SolveInfo]]:
         """Inputs (n, 2) of all vehicles for one time step, each from its own controller."""

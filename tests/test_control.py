@@ -1,0 +1,218 @@
+"""Tests of the MLD model and the distributed MPC on their solutions (issue 5)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from nbtrack.control import (DistributedMPC, MPCParams, build_tracking_model,
+                             double_integrator_step, paper_counts, polygonal_norm,
+                             select_subsystem)
+from nbtrack.control.formulation import PaperFormulation
+from nbtrack.control.tracking import directions, pairs
+from nbtrack.errors import InputError
+
+TOL = 1e-6
+P = MPCParams()
+
+# three situations: (states (n, 4), targets (n, 2))
+TYPICAL = (np.array([[3000., 3000, 4, 1], [3600, 3300, 0, -3], [2800, 3900, -2, 2]]),
+           np.array([[3100., 2900], [3700, 3350], [2700, 4000]]))
+NEAR_COLLISION = (np.array([[5000., 5000, 5, 0], [5040, 5000, -5, 0], [5000, 5200, 0, 0]]),
+                  np.array([[5200., 5000], [4800, 5000], [4000, 5200]]))
+CONNECTIVITY = (np.array([[2000., 5000, -8, 0], [4950, 5000, 8, 0], [3500, 5100, 0, 0]]),
+                np.array([[500., 5000], [6500, 5000], [3500, 5100]]))
+SITUATIONS = {"typical": TYPICAL, "near_collision": NEAR_COLLISION, "connectivity": CONNECTIVITY}
+
+
+@pytest.fixture(scope="module")
+def solved():
+    """Plans of the three situations with the paper formulation."""
+    out = {}
+    for name, (st, tg) in SITUATIONS.items():
+        form = PaperFormulation(build_tracking_model(len(st), P), P)
+        res, _ = form.solve(st, tg)
+        assert res.optimal, (name, res.status)
+        out[name] = (st, tg, form.last_plan, res)
+    return out
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+@pytest.mark.parametrize("n_gamma", [4, 8])
+def test_counts_equal_paper_formula(n, n_gamma):
+    params = MPCParams(n_gamma=n_gamma, n_max=n)
+    c = build_tracking_model(n, params).counts()
+    ineq, binaries = paper_counts(n, n_gamma)
+    assert c["ineq_per_step"] == ineq == n * n_gamma + 4 * n_gamma * math.comb(n, 2) + 2 * math.comb(n, 2)
+    assert c["binaries_per_step"] == binaries == math.comb(n, 2) * (2 * n_gamma + 1)
+    assert c["n_binaries"] == params.N * binaries
+
+
+@pytest.mark.parametrize("name", list(SITUATIONS))
+def test_solution_satisfies_dynamics_and_limits(solved, name):
+    st, tg, plan, _ = solved[name]
+    np.testing.assert_allclose(plan.states[0], st, atol=TOL)
+    for k in range(P.N):
+        np.testing.assert_allclose(double_integrator_step(plan.states[k], plan.inputs[k], P.T_s),
+                                   plan.states[k + 1], atol=TOL)
+    assert np.all(np.hypot(*plan.inputs.reshape(-1, 2).T) <= P.a_max + TOL)
+    assert np.all(np.hypot(*plan.states[1:, :, 2:].reshape(-1, 2).T) <= P.v_max + TOL)
+    pos = plan.states[1:, :, :2]
+    assert np.all(pos[..., 0] >= P.xmin - TOL) and np.all(pos[..., 0] <= P.xmax + TOL)
+    assert np.all(pos[..., 1] >= P.ymin - TOL) and np.all(pos[..., 1] <= P.ymax + TOL)
+    # d_vs is the polygonal distance of eq. 3 at the optimum
+    dist = polygonal_norm(plan.states[:P.N, :, :2] - tg[None], P.n_gamma)
+    np.testing.assert_allclose(plan.d, dist, atol=1e-5)
+
+
+@pytest.mark.parametrize("name", list(SITUATIONS))
+def test_binaries_follow_their_conditions(solved, name):
+    st, _, plan, _ = solved[name]
+    s, c = directions(P.n_gamma)
+    tol = 1e-4  # m; Big-M (~14 km) times HiGHS's integrality tolerance
+    for k in range(P.N):
+        for p, (i, j) in enumerate(pairs(len(st))):
+            w = plan.states[k, i, :2] - plan.states[k, j, :2]
+            proj = w[0] * s + w[1] * c
+            g1, g2 = proj - P.d_com, proj - P.d_col
+            # eq. 4: b_com = 0 <=> g1 <= 0 ; eq. 7: b_col^g = 1 <=> g2 <= 0
+            assert np.all((plan.b_com[k, p] == 0) == (g1 <= tol)), (k, p, g1)
+            assert np.all((plan.b_col_g[k, p] == 1) == (g2 <= tol)), (k, p, g2)
+            # eq. 8: b_col = 1 <=> all b_col^g = 1
+            assert (plan.b_col[k, p] == 1) == bool(np.all(plan.b_col_g[k, p] == 1))
+
+
+def test_near_collision_plan_keeps_distance(solved):
+    _, _, plan, res = solved["near_collision"]
+    assert np.all(plan.b_col == 0) and np.all(plan.b_com == 0)
+    d = polygonal_norm(plan.states[:, 0, :2] - plan.states[:, 1, :2], P.n_gamma)
+    assert np.all(d[1:] > P.d_col)
+
+
+def _closed_loop(states, targets, steps, params=P):
+    mpc = DistributedMPC(params)
+    traj, infos = [states], []
+    for _ in range(steps):
+        u, info = mpc.step(states, targets)
+        states = double_integrator_step(states, u, params.T_s)
+        traj.append(states)
+        infos += info
+    return np.array(traj), infos
+
+
+def test_head_on_closed_loop_never_below_d_col():
+    st = np.array([[5000., 5000, 0, 0], [5040, 5000, 0, 0]])
+    tg = np.array([[5300., 5000], [4740, 5000]])  # each target behind the other vehicle
+    traj, infos = _closed_loop(st, tg, 30)
+    d = polygonal_norm(traj[:, 0, :2] - traj[:, 1, :2], P.n_gamma)
+    assert d.min() >= P.d_col, d.min()
+    assert not any(i.fallback for i in infos)
+    # they did pass each other and approach their targets
+    assert traj[-1, 0, 0] > 5200 and traj[-1, 1, 0] < 4840
+
+
+def test_target_pulling_away_keeps_pair_within_d_com():
+    st = np.array([[5000., 5000, 0, 0], [7900, 5000, 0, 0]])
+    tg = np.array([[5000., 5000], [9500, 5000]])  # vehicle 1 pulled beyond d_com
+    traj, infos = _closed_loop(st, tg, 25)
+    d = polygonal_norm(traj[:, 1, :2] - traj[:, 0, :2], P.n_gamma)
+    assert d.max() <= P.d_com + 1e-5, d.max()
+    assert d.max() > P.d_com - 5.0  # it went as far as allowed
+    assert not any(i.fallback for i in infos)
+
+
+def test_time_limit_falls_back_without_raising():
+    params = MPCParams(time_limit_s=1e-6)
+    mpc = DistributedMPC(params)
+    st, tg = NEAR_COLLISION
+    u, infos = mpc.step(st, tg)
+    for v, info in enumerate(infos):
+        assert info.fallback and info.fallback_reason.startswith("brake")
+        assert math.isnan(info.objective) and info.status != "optimal"
+    assert np.all(np.hypot(*u.T) <= params.a_max + TOL)
+    nxt = double_integrator_step(st, u, params.T_s)
+    assert np.all(np.hypot(*nxt[:, 2:].T) <= np.hypot(*st[:, 2:].T) + TOL)  # braking
+
+
+def test_impossible_state_falls_back_to_shifted_plan_then_brake():
+    mpc = DistributedMPC(P)
+    st, tg = TYPICAL
+    u_ok, info = mpc.control(0, st, tg)
+    assert not info.fallback
+    bad = double_integrator_step(st, np.zeros((3, 2)), P.T_s)
+    bad[0, :2] = [-500.0, -500.0]  # outside the work area: no feasible plan
+    u, info = mpc.control(0, bad, tg)
+    assert info.fallback and info.fallback_reason.startswith("shifted plan")
+    assert info.status == "infeasible"
+    fast = st.copy()
+    fast[0, 2:] = [60.0, 0.0]  # far above v_max: infeasible, shifted plan inadmissible
+    u, info = mpc.control(0, fast, tg)
+    assert info.fallback and info.fallback_reason.startswith("brake")
+    assert np.hypot(*u) <= P.a_max + TOL and u[0] < 0
+
+
+def test_subsystem_selection_nearest_within_range():
+    pos = np.array([[0., 0], [3000, 0], [100, 0], [5000, 0], [0, 200]])
+    np.testing.assert_array_equal(select_subsystem(0, pos, 4000, 3), [0, 2, 4])
+    np.testing.assert_array_equal(select_subsystem(3, pos, 4000, 3), [3, 1])
+    np.testing.assert_array_equal(select_subsystem(0, pos, 4000, 1), [0])
+
+
+def test_control_uses_only_reachable_vehicles():
+    mpc = DistributedMPC(P)
+    st = np.array([[1000., 1000, 0, 0], [1500, 1000, 0, 0], [9000, 9000, 0, 0]])
+    tg = np.array([[1100., 1000], [1600, 1000], [9100, 9000]])
+    _, infos = mpc.step(st, tg)
+    assert [i.vehicles for i in infos] == [(0, 1), (1, 0), (2,)]
+    assert [i.n_binaries for i in infos] == [P.N * 17, P.N * 17, 0]
+
+
+def test_double_integrator_step():
+    out = double_integrator_step(np.array([[1., 2, 3, 4]]), np.array([[1., -2]]), 2.0)
+    np.testing.assert_allclose(out, [[1 + 6 + 2, 2 + 8 - 4, 5, 0]])
+
+
+@pytest.mark.parametrize("field,value", [("N", 0), ("n_gamma", 2), ("v_max", -1.0),
+                                         ("formulation", "best"), ("eps", 1.5),
+                                         ("d_col", 5000.0), ("xmax", -1.0)])
+def test_params_validation_names_field(field, value):
+    with pytest.raises(InputError) as exc:
+        MPCParams(**{field: value})
+    assert exc.value.field == field
+
+
+def _state_doc(st, tg):
+    return {"vehicles": [{"x": s[0], "y": s[1], "vx": s[2], "vy": s[3], "target": list(t)}
+                         for s, t in zip(st.tolist(), tg.tolist())]}
+
+
+@pytest.mark.parametrize("name", list(SITUATIONS))
+def test_milp_export_resolves_with_scip(tmp_path, capsys, name):
+    pyscipopt = pytest.importorskip("pyscipopt")
+    from nbtrack.cli import main
+
+    st, tg = SITUATIONS[name]
+    state = tmp_path / "state.json"
+    state.write_text(json.dumps(_state_doc(st, tg)))
+    out = tmp_path / "step.mps"
+    assert main(["milp-export", str(state), "--out", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["status"] == "optimal" and out.exists()
+    m = pyscipopt.Model()
+    m.hideOutput()
+    m.readProblem(str(out))
+    m.optimize()
+    assert m.getStatus() == "optimal"
+    assert abs(m.getObjVal() - summary["objective"]) <= 1e-6 * abs(summary["objective"])
+
+
+def test_milp_export_bad_state_is_input_error(tmp_path, capsys):
+    from nbtrack.cli import main
+
+    state = tmp_path / "state.json"
+    state.write_text(json.dumps({"vehicles": [{"x": 1, "y": 2}]}))
+    assert main(["milp-export", str(state), "--out", str(tmp_path / "s.mps")]) == 2
+    assert "vehicles[0]" in capsys.readouterr().err
