@@ -302,10 +302,10 @@ def _north_up_to_grid(values: np.ndarray, t) -> tuple[np.ndarray, Grid]:
 def _write_geotiff(field: Field, path: Path) -> None:
     """North-up float64 GeoTIFF with a ``units = kg m-3`` tag (no CRS)."""
     rasterio = _rasterio(str(path))
-    from rasterio.transform import from_origin
+    from rasterio.transform import Affine
 
     g = field.grid
-    transform = from_origin(g.xmin, g.ymax, g.dx, g.dx)
+    transform = Affine(g.dx, 0.0, g.xmin, 0.0, -g.dx, g.ymax)  # north-up: first row at ymax
     with rasterio.open(path, "w", driver="GTiff", width=g.nx, height=g.ny, count=1,
                        dtype="float64", transform=transform) as ds:
         ds.write(field.values[::-1, :], 1)
