@@ -20,6 +20,7 @@ Other estimators (e.g. ones that extrapolate with a gradient) implement :class:`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Callable, Protocol
@@ -47,8 +48,7 @@ class Window:
         This is the square of eqs. 14/15 on the grid, clipped to the work area.
         """
         h = half_width_cells(half_width_m, grid.dx)
-        iy, ix = grid.cell_of(x, y)
-        iy, ix = int(iy), int(ix)
+        iy, ix = cell_index(grid, x, y)
         return cls(max(iy - h, 0), min(iy + h + 1, grid.ny), max(ix - h, 0), min(ix + h + 1, grid.nx))
 
     @property
@@ -69,6 +69,13 @@ class Window:
     def grown(self, cells: int) -> "Window":
         """The window enlarged by ``cells`` on every side (not clipped)."""
         return Window(self.iy0 - cells, self.iy1 + cells, self.ix0 - cells, self.ix1 + cells)
+
+
+def cell_index(grid: Grid, x: float, y: float) -> tuple[int, int]:
+    """``grid.cell_of`` for one point, as Python ints (clipped to the grid); fast for scalars."""
+    ix = min(max(math.floor((x - grid.xmin) / grid.dx), 0), grid.nx - 1)
+    iy = min(max(math.floor((y - grid.ymin) / grid.dx), 0), grid.ny - 1)
+    return int(iy), int(ix)
 
 
 def half_width_cells(half_width_m: float, dx: float) -> int:
@@ -237,5 +244,5 @@ def _factor_rows(factor: np.ndarray, cells: np.ndarray, sample_cells: np.ndarray
     """``factor[r, cell - sample_cell + h]`` for every (r, sample, cell), 0 outside ``+-h``."""
     off = cells[None, :] - sample_cells[:, None] + h  # (K, n)
     inside = (off >= 0) & (off <= 2 * h)
-    vals = factor[:, np.clip(off, 0, 2 * h)] * inside[None]
+    vals = factor[:, np.where(inside, off, 0)] * inside[None]
     return vals, inside

@@ -25,6 +25,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from ..errors import InputError
+from ..mapping.estimate import cell_index
 from ..mapping import CellStats, Estimator, ProbabilisticMap, Window
 from .params import SamplingParams
 
@@ -104,7 +105,7 @@ class TwoStageSampler:
         x, y = float(position[0]), float(position[1])
         window = Window.around(map.grid, x, y, self.params.d_act)  # eq. 15
         stats = map.stats(window, self.estimator_for(map))
-        own = tuple(int(v) for v in map.grid.cell_of(x, y))
+        own = cell_index(map.grid, x, y)
         score = np.asarray(self.score(stats, level_log10, own), dtype=float).ravel()
         cand = top_k_random_ties(score, self.params.n_c, rng)  # stage 1
         gap = np.abs(stats.mean.ravel()[cand] - level_log10)  # eq. 16

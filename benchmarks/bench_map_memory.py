@@ -1,0 +1,82 @@
+"""Memory and speed of a map over a large area (issue 3: memory grows with samples, not area).
+
+A 100 km x 100 km work area at 10 m (1e8 cells) receives 10,000 samples along a random-walk track
+(clustered as in a mission); prints the traced memory (tracemalloc) of the map, the time per
+window query and per ``paper`` proposal there, and the per-step sharing cost of a 3-vehicle team.
+
+    python benchmarks/bench_map_memory.py [--samples 10000] [--km 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import tracemalloc
+
+import numpy as np
+
+from nbtrack.grid import Grid
+from nbtrack.mapping import Exchange, Window
+from nbtrack.sampling import SamplingParams, make_sampler
+
+
+def track(n: int, km: float, rng: np.random.Generator) -> np.ndarray:
+    """``n`` sample points of a random walk (steps <= 90 m) that stays inside the area."""
+    steps = rng.uniform(-90.0, 90.0, size=(n, 2))
+    xy = np.empty((n, 2))
+    p = np.array([km * 500.0, km * 500.0])
+    for k in range(n):
+        p = np.clip(p + steps[k], 10.0, km * 1000.0 - 10.0)
+        xy[k] = p
+    return xy
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=10_000)
+    ap.add_argument("--km", type=float, default=100.0)
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    xy = track(args.samples, args.km, rng)
+    params = SamplingParams()
+
+    tracemalloc.start()
+    grid = Grid.from_extent(0.0, args.km * 1000.0, 0.0, args.km * 1000.0, 10.0)
+    m = params.new_map(grid, 0)
+    for k, (x, y) in enumerate(xy):
+        m.record(float(k), float(x), float(y), float(rng.normal(-6.0, 1.0)))
+    current, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    print(f"area {args.km:g} km x {args.km:g} km at 10 m = {grid.nx * grid.ny:.3g} cells, {len(m)} samples")
+    print(f"map memory: {current / 2**20:.2f} MiB held, {peak / 2**20:.2f} MiB peak (tracemalloc)")
+
+    where = xy[-1]
+    win = Window.around(grid, *where, params.d_act)
+    n_near = len(m.samples_in(win.grown(m.estimator.reach)))
+    print(f"samples reaching the last action area: {n_near}")
+    paper, rand = make_sampler("paper", params), make_sampler("random", params)
+    for label, fn in (("stats(action area)", lambda: m.stats(win)),
+                      ("paper proposal", lambda: paper.propose(m, where, 1e-6, rng)),
+                      ("random proposal", lambda: rand.propose(m, where, 1e-6, rng))):
+        n = 300
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        print(f"{label}: {1e3 * (time.perf_counter() - t0) / n:.3f} ms")
+
+    team = [params.new_map(grid, v) for v in range(3)]
+    ex = Exchange(team)
+    pos = np.array([xy[0], xy[0] + 500.0, xy[0] + 1000.0])
+    steps = 5000
+    t0 = time.perf_counter()
+    for k in range(steps):
+        if k % 7 == 0:  # a sample every ~7 steps per vehicle, as in the harness
+            for v, mv in enumerate(team):
+                mv.record(float(k), float(pos[v, 0]), float(pos[v, 1]), -6.0)
+        ex.share(pos)
+    print(f"sharing, 3 vehicles, per step: {1e6 * (time.perf_counter() - t0) / steps:.1f} us "
+          f"(incl. recording; each map now {len(team[0])} samples)")
+
+
+if __name__ == "__main__":
+    main()
