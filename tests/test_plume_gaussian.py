@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
 from nbtrack.errors import InputError
 from nbtrack.plume import (DEFAULT_GRID, DEFAULT_PLUME, DEFAULT_START, DEFAULT_START_AREA,
@@ -69,7 +70,7 @@ def test_crosswind_integrated_flux_is_q_over_u(cls):
     z = np.linspace(0.0, h + 10 * sz, 1201)
     c = gaussian_plume(s, y[None, :], z[:, None], strength=q, wind_speed=u, source_height=h,
                        stability=cls)
-    flux = np.trapezoid(np.trapezoid(c, y, axis=1), z)  # kg m-1 of downwind ... per unit u
+    flux = trapezoid(trapezoid(c, y, axis=1), z)  # kg m-1: mass per metre of plume
     assert flux * u == pytest.approx(q, rel=2e-3)
 
 

@@ -234,3 +234,10 @@ def test_unreadable_geotiff(tmp_path):
     junk.write_bytes(b"not a tiff")
     with pytest.raises(InputError, match="readable GeoTIFF"):
         read_field(junk)
+
+
+def test_geotiff_without_rasterio_says_how_to_install(tmp_path, monkeypatch):
+    path = write_field(Field(GRID, sample_values()), tmp_path / "f.tif")
+    monkeypatch.setitem(__import__("sys").modules, "rasterio", None)  # import now fails
+    with pytest.raises(InputError, match=r"nbtrack\[geotiff\]"):
+        read_field(path)

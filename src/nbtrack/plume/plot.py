@@ -27,14 +27,16 @@ def _level_label(level: float) -> str:
 _CONTOUR_COLOURS = ("#0072B2", "#009E73", "#56B4E9", "#E69F00", "#CC79A7", "#D55E00")
 
 
-def _tip(segments: list[np.ndarray], peak: tuple[float, float]) -> tuple[float, float] | None:
-    """The contour vertex farthest from ``peak`` (the label goes just beyond it), km."""
-    pts = [seg for seg in segments if len(seg)]
-    if not pts:
-        return None
-    pts = np.concatenate(pts)
-    i = int(np.argmax(np.hypot(pts[:, 0] - peak[0], pts[:, 1] - peak[1])))
-    return float(pts[i, 0]), float(pts[i, 1])
+def _tip(field: Field, level: float, peak: tuple[int, int]) -> tuple[float, float]:
+    """Centre (km) of the cell at or above ``level`` farthest from cell ``peak`` ``(iy, ix)``.
+
+    That is where the level's contour reaches farthest from the maximum (the plume's
+    downwind tip), a spot where a label reads well.
+    """
+    iy, ix = np.nonzero(field.values >= level)
+    k = int(np.argmax((iy - peak[0]) ** 2 + (ix - peak[1]) ** 2))
+    x, y = field.grid.centre_of(iy[k], ix[k])
+    return float(x) / 1000.0, float(y) / 1000.0
 
 
 def plot_field(field: Field, path, levels=(1e-7, 1e-6, 1e-5), *, starts=None, source=None,
@@ -84,19 +86,16 @@ def plot_field(field: Field, path, levels=(1e-7, 1e-6, 1e-5), *, starts=None, so
     if present:
         colours = [_CONTOUR_COLOURS[i % len(_CONTOUR_COLOURS)] for i in range(len(present))]
         halo = [patheffects.withStroke(linewidth=3.0, foreground="white")]
-        cs = ax.contour(xs, ys, field.values, levels=present, colors=colours, linewidths=1.5)
-        cs.set(path_effects=halo)
-        iy, ix = np.unravel_index(int(np.argmax(field.values)), field.values.shape)
-        peak = (xs[ix], ys[iy])
-        for v, colour, segs in zip(present, colours, cs.allsegs):
-            tip = _tip(segs, peak)
-            if tip is None:
-                continue
-            away = np.subtract(tip, peak)
+        ax.contour(xs, ys, field.values, levels=present, colors="white", linewidths=3.2)
+        ax.contour(xs, ys, field.values, levels=present, colors=colours, linewidths=1.5)
+        peak = np.unravel_index(int(np.argmax(field.values)), field.values.shape)
+        peak_km = (xs[peak[1]], ys[peak[0]])
+        for v, colour in zip(present, colours):
+            tip = _tip(field, v, peak)
+            away = np.subtract(tip, peak_km)
             away = away / max(float(np.hypot(*away)), 1e-9)
-            ax.annotate(_level_label(v), tip, xytext=1.6 * away,
-                        textcoords="offset fontsize", fontsize=10, color=colour,
-                        ha="center", va="center", path_effects=halo)
+            ax.annotate(_level_label(v), tip, xytext=16.0 * away, textcoords="offset points",
+                        fontsize=10, color=colour, ha="center", va="center", path_effects=halo)
     if source is not None:
         ax.plot(source[0] / 1000.0, source[1] / 1000.0, "*", color="black", markersize=9,
                 markeredgecolor="white", markeredgewidth=0.6, linestyle="none", label="source")
