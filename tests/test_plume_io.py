@@ -229,6 +229,24 @@ def test_malformed_geotiff_gives_a_clear_error(tmp_path, kwargs, word):
         read_field(path)
 
 
+@pytest.mark.filterwarnings("ignore::rasterio.errors.NotGeoreferencedWarning")  # on writing
+def test_geotiff_without_georeferencing(tmp_path):
+    path = tmp_path / "plain.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=4, height=3, count=1,
+                       dtype="float64") as ds:
+        ds.write(np.ones((3, 4)), 1)
+        ds.update_tags(units="kg m-3")
+    with pytest.raises(InputError, match="georeferenced"):
+        read_field(path)
+
+
+def test_named_variable_off_the_grid(tmp_path):
+    ds = dataset()
+    ds["total"] = ("x", np.ones(GRID.nx), {"units": "kg m-3"})
+    with pytest.raises(InputError, match=r"dims.*\(y, x\)"):
+        read_field(write(tmp_path, ds), variable="total")
+
+
 def test_unreadable_geotiff(tmp_path):
     junk = tmp_path / "junk.tif"
     junk.write_bytes(b"not a tiff")

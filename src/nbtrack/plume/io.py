@@ -16,6 +16,7 @@ Every problem with a file raises :class:`nbtrack.errors.InputError` naming it.
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -176,6 +177,9 @@ def _pick_variable(ds, variable: str | None, src: str):
 
 def _to_yx(da, src: str):
     """``da`` with dims exactly ``(y, x)``; length-1 extra dims are dropped."""
+    if not {"x", "y"} <= set(da.dims):
+        raise InputError(f"{da.name}.dims", tuple(map(str, da.dims)),
+                         "a field on dimensions (y, x) (x, y in metres)", src)
     extra = [d for d in da.dims if d not in ("x", "y")]
     long_extra = {str(d): int(da.sizes[d]) for d in extra if da.sizes[d] != 1}
     if long_extra:
@@ -263,13 +267,18 @@ def _read_geotiff(path: Path) -> Field:
     src = str(path)
     rasterio = _rasterio(src)
     try:
-        with rasterio.open(path) as ds:
-            t, crs, nodata = ds.transform, ds.crs, ds.nodata
-            units = ds.tags(1).get("units") or ds.tags().get("units") or (ds.units[0] or None)
-            values = ds.read(1).astype(np.float64)
-            description = ds.tags().get("description") or ds.descriptions[0] or path.name
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)  # checked below
+            with rasterio.open(path) as ds:
+                t, crs, nodata = ds.transform, ds.crs, ds.nodata
+                units = ds.tags(1).get("units") or ds.tags().get("units") or (ds.units[0] or None)
+                values = ds.read(1).astype(np.float64)
+                description = ds.tags().get("description") or ds.descriptions[0] or path.name
     except rasterio.errors.RasterioError as exc:
         raise InputError("file", src, f"a readable GeoTIFF ({exc})") from None
+    if t.is_identity and crs is None:
+        raise InputError("transform", "none (not georeferenced)",
+                         "a georeferenced GeoTIFF (geotransform in metres)", src)
     if t.b != 0 or t.d != 0:
         raise InputError("transform", tuple(t)[:6], "a north-up grid without rotation", src)
     if not np.isclose(abs(t.a), abs(t.e), rtol=_SPACING_RTOL, atol=0.0):
