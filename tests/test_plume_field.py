@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from nbtrack.errors import InputError
 from nbtrack.grid import Grid
@@ -85,3 +87,11 @@ def test_level_region_geometry():
     ring = Field(g, np.where(np.hypot(xx - 500, yy - 500) < 200, 0.0, blob))
     assert ring.level_region(1e-3).holes == 1
     assert not Field(g, np.ones(g.shape)).level_region(0.5).closed
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.floats(-1e5, 1e5), y=st.floats(-1e5, 1e5), seed=st.integers(0, 2**16))
+def test_at_stays_within_the_values_range(x, y, seed):
+    v = np.random.default_rng(seed).random(GRID.shape) * 1e-6
+    c = Field(GRID, v).at(x, y)
+    assert v.min() - 1e-22 <= c <= v.max() + 1e-22
