@@ -27,7 +27,7 @@ from ..errors import InputError
 from ..metrics import ON_LEVEL_DECADES, on_level_share
 from .params import SamplingParams
 from .points import PointStatus, SamplingPoints, measure
-from .sampler import Sampler, make_sampler
+from .sampler import TIE_TOL, Sampler, make_sampler
 
 #: The paper's levels, kg m-3.
 LEVELS = (1e-7, 1e-6, 1e-5)
@@ -75,6 +75,8 @@ class Flight:
     sample_xy: np.ndarray
     sample_true_log10: np.ndarray
     expired: int
+    proposals: int = 0
+    full_ties: int | None = None  #: two-stage proposals whose n_c candidates all tied in stage 2
 
     @property
     def on_level(self) -> np.ndarray:
@@ -91,6 +93,8 @@ class Flight:
         """The flight's figures as a flat record."""
         return {"start": self.start, "level": self.level, "sampler": self.sampler, "seed": self.seed,
                 "samples": int(self.sample_t.size), "expired": self.expired,
+                "stage2_tie_share": (self.full_ties / self.proposals
+                                     if self.proposals and self.full_ties is not None else float("nan")),
                 "first_reach_s": self.first_reach_s,
                 "on_level_share": on_level_share(self.sample_true_log10, self.level)}
 
@@ -109,9 +113,18 @@ def fly(field, sampler: Sampler, level: float, start, seed: int, config: Harness
     st, sxy, strue, expired = [], [], [], 0
     reach = config.v_max * config.dt
     floor_log10 = p.floor_log10
+    proposals = full_ties = 0
+    select = getattr(sampler, "select", None)  # two-stage samplers expose their candidates
     for k in range(1, n_steps + 1):
         if points.point is None:
-            points.assign(*sampler.propose(fmap, (x, y), level, rng), (k - 1) * config.dt)
+            if select is None:
+                target = sampler.propose(fmap, (x, y), level, rng)
+            else:
+                prop = select(fmap, (x, y), level, rng)
+                full_ties += _all_tied(prop, level)
+                target = (prop.x, prop.y)
+            proposals += 1
+            points.assign(*target, (k - 1) * config.dt)
         x, y = _step_towards(x, y, points.point.x, points.point.y, reach)
         track[k] = (x, y)
         t = k * config.dt
@@ -125,7 +138,14 @@ def fly(field, sampler: Sampler, level: float, start, seed: int, config: Harness
         elif event.status is PointStatus.EXPIRED:
             expired += 1
     return Flight(sampler.name, level, start_name, seed, track, np.asarray(st),
-                  np.asarray(sxy).reshape(-1, 2), np.asarray(strue), expired)
+                  np.asarray(sxy).reshape(-1, 2), np.asarray(strue), expired,
+                  proposals, full_ties if select is not None else None)
+
+
+def _all_tied(prop, level: float) -> bool:
+    """True if every stage-1 candidate of ``prop`` is equally close to ``level`` (stage 2 is a coin toss)."""
+    gap = np.abs(prop.stats.mean.ravel()[prop.candidates] - math.log10(level))
+    return bool(gap.size > 1 and np.all(gap - gap.min() <= TIE_TOL))
 
 
 def _step_towards(x: float, y: float, tx: float, ty: float, reach: float) -> tuple[float, float]:
@@ -191,20 +211,32 @@ def summarise(flights: Sequence[Flight]) -> list[dict]:
         rows.append({"start": start, "level": level, "sampler": sampler, "seeds": len(fs),
                      "reached": int(ok.sum()),
                      "first_reach_median_s": float(np.median(reach[ok])) if ok.any() else float("nan"),
-                     "on_level_mean": float(np.nanmean(share)), "on_level_sd": float(np.nanstd(share)),
-                     "samples_mean": float(np.mean([f.sample_t.size for f in fs]))})
+                     "on_level_mean": _nanmean(share), "on_level_sd": float(np.nanstd(share)),
+                     "samples_mean": float(np.mean([f.sample_t.size for f in fs])),
+                     "stage2_tie_share": _nanmean([f.result()["stage2_tie_share"] for f in fs])})
     return rows
+
+
+def _nanmean(values) -> float:
+    """Mean over the finite values; nan if there are none."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
 
 
 def markdown_table(rows: Sequence[dict]) -> str:
     """The summary as a markdown table."""
-    head = ("| start | level (kg m-3) | sampler | reached | first reach, median (s) | on-level share (mean ± sd) | samples |\n"
-            "|---|---|---|---|---|---|---|\n")
+    head = ("| start | level (kg m-3) | sampler | reached | first reach, median (s) | on-level share (mean ± sd) | samples | stage-2 all tied |\n"
+            "|---|---|---|---|---|---|---|---|\n")
     body = "".join(
         f"| {r['start']} | {r['level']:g} | {r['sampler']} | {r['reached']}/{r['seeds']} | "
         f"{_fmt_s(r['first_reach_median_s'])} | {r['on_level_mean']:.3f} ± {r['on_level_sd']:.3f} | "
-        f"{r['samples_mean']:.0f} |\n" for r in rows)
+        f"{r['samples_mean']:.0f} | {_fmt_share(r['stage2_tie_share'])} |\n" for r in rows)
     return head + body
+
+
+def _fmt_share(v: float) -> str:
+    return "—" if not math.isfinite(v) else f"{v:.2f}"
 
 
 def _fmt_s(v: float) -> str:
