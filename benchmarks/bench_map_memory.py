@@ -2,7 +2,7 @@
 
 A 100 km x 100 km work area at 10 m (1e8 cells) receives 10,000 samples along a random-walk track
 (clustered as in a mission); prints the traced memory (tracemalloc) of the map, the time per
-window query and per ``paper`` proposal there, and the per-step sharing cost of a 3-vehicle team.
+window query and per ``paper`` proposal there, and the per-step sharing cost of a 3- and a 24-vehicle team.
 
     python benchmarks/bench_map_memory.py [--samples 10000] [--km 100]
 """
@@ -29,6 +29,23 @@ def track(n: int, km: float, rng: np.random.Generator) -> np.ndarray:
         p = np.clip(p + steps[k], 10.0, km * 1000.0 - 10.0)
         xy[k] = p
     return xy
+
+
+def share_cost(n: int, grid: Grid, params: SamplingParams, steps: int = 3000) -> float:
+    """Mean cost of :meth:`Exchange.share` per step, us, each vehicle sampling every 7 steps."""
+    team = [params.new_map(grid, v) for v in range(n)]
+    ex = Exchange(team)
+    pos = grid.xmin + 1000.0 + np.random.default_rng(1).uniform(0.0, 2000.0, (n, 2))
+    spent = 0.0
+    for k in range(steps):
+        for v, mv in enumerate(team):
+            if (k + v) % 7 == 0:
+                mv.record(float(k), float(pos[v, 0]), float(pos[v, 1]), -6.0)
+        t0 = time.perf_counter()
+        ex.share(pos)
+        spent += time.perf_counter() - t0
+    assert all(m.ids == team[0].ids for m in team)
+    return 1e6 * spent / steps
 
 
 def main() -> None:
@@ -64,18 +81,8 @@ def main() -> None:
             fn()
         print(f"{label}: {1e3 * (time.perf_counter() - t0) / n:.3f} ms")
 
-    team = [params.new_map(grid, v) for v in range(3)]
-    ex = Exchange(team)
-    pos = np.array([xy[0], xy[0] + 500.0, xy[0] + 1000.0])
-    steps = 5000
-    t0 = time.perf_counter()
-    for k in range(steps):
-        if k % 7 == 0:  # a sample every ~7 steps per vehicle, as in the harness
-            for v, mv in enumerate(team):
-                mv.record(float(k), float(pos[v, 0]), float(pos[v, 1]), -6.0)
-        ex.share(pos)
-    print(f"sharing, 3 vehicles, per step: {1e6 * (time.perf_counter() - t0) / steps:.1f} us "
-          f"(incl. recording; each map now {len(team[0])} samples)")
+    for n in (3, 24):
+        print(f"sharing, {n} vehicles in one component: {share_cost(n, grid, params):.1f} us per step")
 
 
 if __name__ == "__main__":

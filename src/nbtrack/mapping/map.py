@@ -18,13 +18,14 @@ import numpy as np
 
 from ..errors import InputError
 from ..grid import Grid
-from .estimate import CellStats, Estimator, ImpactAreaEstimator, SampleView, Window, literal_kernel
+from .estimate import CellStats, Estimator, ImpactAreaEstimator, SampleView, Window, cell_index, literal_kernel
 
 #: Bits of a sample id below the vehicle number: id = vehicle * 2**ID_BITS + own sequence number.
 ID_BITS = 40
 
-_COLUMNS = (("id", np.int64), ("vehicle", np.int32), ("t", float), ("x", float), ("y", float),
-            ("z", float), ("iy", np.int64), ("ix", np.int64))
+#: One stored sample: its record plus its cell (derived from x, y on the map's grid).
+ROW_DTYPE = np.dtype([("id", np.int64), ("vehicle", np.int32), ("t", float), ("x", float), ("y", float),
+                      ("z", float), ("iy", np.int64), ("ix", np.int64)])
 
 
 def sample_id(vehicle: int, seq: int) -> int:
@@ -82,7 +83,7 @@ class ProbabilisticMap:
         self.estimator = estimator if estimator is not None else ImpactAreaEstimator(
             literal_kernel(round(90.0 / grid.dx), 0.1))
         self._bucket = int(bucket_cells)
-        self._cols = {name: np.empty(16, dtype=dt) for name, dt in _COLUMNS}
+        self._rows = np.empty(16, dtype=ROW_DTYPE)
         self._n = 0
         self._row_of: dict[int, int] = {}
         self._buckets: dict[tuple[int, int], list[int]] = {}
@@ -102,7 +103,7 @@ class ProbabilisticMap:
 
     def column(self, name: str) -> np.ndarray:
         """A read-only view of one column (``id, vehicle, t, x, y, z, iy, ix``) in insertion order."""
-        view = self._cols[name][: self._n]
+        view = self._rows[name][: self._n]
         view.flags.writeable = False
         return view
 
@@ -130,12 +131,14 @@ class ProbabilisticMap:
         """Add one sample; False (and nothing changes) if its id is already known."""
         if int(sample.id) in self._row_of:
             return False
-        if not bool(self.grid.contains(sample.x, sample.y)):
+        g = self.grid
+        if not (g.xmin <= sample.x <= g.xmax and g.ymin <= sample.y <= g.ymax):
             raise InputError("sample.(x, y)", (sample.x, sample.y), f"a point inside the work area {self.grid.extent}")
         if not math.isfinite(sample.z):
             raise InputError("sample.z", sample.z, "a finite log10 concentration")
-        iy, ix = self.grid.cell_of(sample.x, sample.y)
-        self._append([sample.id], [sample.vehicle], [sample.t], [sample.x], [sample.y], [sample.z], [iy], [ix])
+        iy, ix = cell_index(self.grid, sample.x, sample.y)
+        self._append(np.array([(sample.id, sample.vehicle, sample.t, sample.x, sample.y, sample.z, iy, ix)],
+                              dtype=ROW_DTYPE))
         return True
 
     def absorb(self, other: "ProbabilisticMap", start: int = 0, stop: int | None = None) -> int:
@@ -146,16 +149,27 @@ class ProbabilisticMap:
         """
         if other.grid != self.grid:
             raise InputError("other.grid", other.grid, f"the same grid as this map ({self.grid})")
-        stop = other._n if stop is None else min(stop, other._n)
-        if stop <= start:
+        return self.import_rows(other.export_rows(start, stop))
+
+    def export_rows(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """A copy of insertion rows ``[start, stop)`` as a :data:`ROW_DTYPE` array."""
+        stop = self._n if stop is None else min(stop, self._n)
+        start = min(max(start, 0), stop)
+        return self._rows[start:stop].copy()
+
+    def import_rows(self, rows: np.ndarray) -> int:
+        """Add :data:`ROW_DTYPE` rows (from a map on the same grid) whose ids are new; how many were."""
+        ids = rows["id"].tolist()
+        keep = [k for k, sid in enumerate(ids) if sid not in self._row_of]
+        if len(set(ids[k] for k in keep)) < len(keep):  # the same id twice in the batch: first wins
+            first: dict[int, int] = {}
+            for k in keep:
+                first.setdefault(ids[k], k)
+            keep = sorted(first.values())
+        if not keep:
             return 0
-        ids = other._cols["id"][start:stop]
-        rows = [start + k for k, sid in enumerate(ids.tolist()) if sid not in self._row_of]
-        if not rows:
-            return 0
-        r = np.asarray(rows)
-        self._append(*(other._cols[name][r] for name, _ in _COLUMNS))
-        return len(rows)
+        self._append(rows if len(keep) == len(ids) else rows[np.asarray(keep)])
+        return len(keep)
 
     def merge(self, other: "ProbabilisticMap") -> int:
         """Union with ``other``'s samples (in place); returns how many were new."""
@@ -169,21 +183,17 @@ class ProbabilisticMap:
         out._own_seq = self._own_seq
         return out
 
-    def _append(self, sid, vehicle, t, x, y, z, iy, ix) -> None:
-        """Append rows (already de-duplicated and validated) and index them."""
-        k = len(sid)
-        if self._n + k > self._cols["id"].size:
-            cap = max(2 * self._cols["id"].size, self._n + k)
-            for name, dt in _COLUMNS:
-                grown = np.empty(cap, dtype=dt)
-                grown[: self._n] = self._cols[name][: self._n]
-                self._cols[name] = grown
+    def _append(self, rows: np.ndarray) -> None:
+        """Append :data:`ROW_DTYPE` rows (already de-duplicated and validated) and index them."""
+        k = rows.size
+        if self._n + k > self._rows.size:
+            grown = np.empty(max(2 * self._rows.size, self._n + k), dtype=ROW_DTYPE)
+            grown[: self._n] = self._rows[: self._n]
+            self._rows = grown
         lo, hi = self._n, self._n + k
-        for (name, _), vals in zip(_COLUMNS, (sid, vehicle, t, x, y, z, iy, ix)):
-            self._cols[name][lo:hi] = vals
+        self._rows[lo:hi] = rows
         b = self._bucket
-        for row, s, cy, cx in zip(range(lo, hi), self._cols["id"][lo:hi].tolist(),
-                                  self._cols["iy"][lo:hi].tolist(), self._cols["ix"][lo:hi].tolist()):
+        for row, s, cy, cx in zip(range(lo, hi), rows["id"].tolist(), rows["iy"].tolist(), rows["ix"].tolist()):
             self._row_of[s] = row
             self._buckets.setdefault((cy // b, cx // b), []).append(row)
         self._n = hi
@@ -197,7 +207,7 @@ class ProbabilisticMap:
             for bx in range(window.ix0 // b, (window.ix1 - 1) // b + 1):
                 rows.extend(self._buckets.get((by, bx), ()))
         r = np.asarray(rows, dtype=np.int64)
-        iy, ix = self._cols["iy"][r], self._cols["ix"][r]
+        iy, ix = self._rows["iy"][r], self._rows["ix"][r]
         keep = (iy >= window.iy0) & (iy < window.iy1) & (ix >= window.ix0) & (ix < window.ix1)
         return self._view(r[keep])
 
@@ -208,5 +218,6 @@ class ProbabilisticMap:
 
     def _view(self, rows: np.ndarray) -> SampleView:
         """Columns of ``rows`` sorted by id."""
-        rows = rows[np.argsort(self._cols["id"][rows], kind="stable")]
-        return SampleView(*(self._cols[name][rows] for name, _ in _COLUMNS))
+        picked = self._rows[rows]
+        picked = picked[np.argsort(picked["id"], kind="stable")]
+        return SampleView(*(picked[name] for name in ROW_DTYPE.names))

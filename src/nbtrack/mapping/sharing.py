@@ -4,9 +4,8 @@ Vehicles closer than the communication range (4000 m) are linked; data flows wit
 every connected component of that graph (multi-hop relay), so after :meth:`Exchange.share` every
 member of a component holds the union of the component's samples.
 
-The exchange is incremental: for each ordered pair it remembers how many of the sender's
-insertion rows the receiver has already absorbed, so a step costs O(new rows) plus a check per
-pair, not O(all samples).
+The exchange is incremental (see :class:`Exchange`): a step costs O(new rows x members), not
+O(all samples).
 """
 
 from __future__ import annotations
@@ -33,19 +32,24 @@ def comm_components(positions, comm_range: float = COMM_RANGE_M) -> list[list[in
         raise InputError("comm_range", comm_range, "> 0 m")
     d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
     adj = d2 <= comm_range * comm_range
-    seen = np.zeros(len(p), dtype=bool)
+    n = len(p)
+    if adj.all():  # the usual case in a mission: one connected team
+        return [list(range(n))] if n else []
+    rows = adj.tolist()
+    label = [-1] * n
     out: list[list[int]] = []
-    for root in range(len(p)):
-        if seen[root]:
+    for root in range(n):  # depth-first search; n is a team size, plain Python is fastest
+        if label[root] >= 0:
             continue
+        label[root] = len(out)
         stack, comp = [root], []
-        seen[root] = True
         while stack:
             v = stack.pop()
             comp.append(v)
-            for w in np.flatnonzero(adj[v] & ~seen).tolist():
-                seen[w] = True
-                stack.append(w)
+            for w, linked in enumerate(rows[v]):
+                if linked and label[w] < 0:
+                    label[w] = label[root]
+                    stack.append(w)
         out.append(sorted(comp))
     return out
 
@@ -57,12 +61,21 @@ class Exchange:
     ----------
     maps:
         One map per vehicle, index = vehicle index in ``positions``; all on the same grid.
+
+    For every ordered pair ``(i, j)`` the exchange remembers how many of map ``j``'s insertion rows
+    map ``i`` is known to hold. A pass over a component gathers each member's rows beyond the
+    smallest such count once, and gives every member the ones it lacks; afterwards every member
+    holds the component's union, so all counts inside the component move to the new lengths and
+    relayed copies are never looked at again. A step costs O(new rows x members).
     """
 
     def __init__(self, maps: Sequence[ProbabilisticMap]):
         self.maps = list(maps)
+        for m in self.maps[1:]:
+            if m.grid != self.maps[0].grid:
+                raise InputError("maps[].grid", m.grid, f"the same grid for all maps ({self.maps[0].grid})")
         n = len(self.maps)
-        self._seen = np.zeros((n, n), dtype=np.int64)  # rows of map j that map i has absorbed
+        self._seen = np.zeros((n, n), dtype=np.int64)  # rows of map j that map i holds
 
     def share(self, positions, comm_range: float = COMM_RANGE_M) -> list[list[int]]:
         """Share within the components of the range graph of ``positions``; returns the components."""
@@ -75,19 +88,27 @@ class Exchange:
     def share_components(self, components: Sequence[Sequence[int]]) -> int:
         """Make every member of each component hold the union of the component's samples.
 
-        Returns the number of samples copied. Sizes are snapshotted first, so what a member
-        absorbs during this call is relayed onward at the next call only as duplicates (skipped).
+        Returns the number of samples copied (summed over receivers).
         """
         copied = 0
         for comp in components:
-            if len(comp) < 2:
-                continue
-            sizes = {j: len(self.maps[j]) for j in comp}
-            for i in comp:
-                for j in comp:
-                    start = self._seen[i, j]
-                    if i == j or start >= sizes[j]:
-                        continue
-                    copied += self.maps[i].absorb(self.maps[j], int(start), sizes[j])
-                    self._seen[i, j] = sizes[j]
+            if len(comp) > 1:
+                copied += self._share_one(list(comp))
+        return copied
+
+    def _share_one(self, comp: list[int]) -> int:
+        """One component: gather the rows some member may lack, hand each member what it lacks."""
+        c = np.asarray(comp)
+        sizes = np.array([len(self.maps[j]) for j in comp], dtype=np.int64)
+        seen = self._seen[np.ix_(c, c)]
+        np.fill_diagonal(seen, np.iinfo(np.int64).max)
+        lo = seen.min(axis=0)  # per sender: rows before lo are held by every other member
+        senders = np.flatnonzero(lo < sizes)
+        if senders.size == 0:
+            return 0
+        blocks = [self.maps[comp[k]].export_rows(int(lo[k]), int(sizes[k])) for k in senders]
+        pool = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
+        copied = sum(self.maps[i].import_rows(pool) for i in comp)
+        after = np.array([len(self.maps[j]) for j in comp], dtype=np.int64)
+        self._seen[np.ix_(c, c)] = after[None, :]
         return copied
