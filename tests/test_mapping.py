@@ -212,3 +212,23 @@ def test_exchange_relays_over_hops_and_only_inside_components():
     ex.share(pos)
     assert all(m.ids == maps[0].ids for m in maps) and len(maps[3]) == 5
     assert ex.share(pos) == [[0, 1, 2, 3]] and all(len(m) == 5 for m in maps)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(st.lists(st.sampled_from([0.0, 3500.0, 7000.0, 20000.0]), min_size=4, max_size=4),
+                          st.lists(st.booleans(), min_size=4, max_size=4)), min_size=1, max_size=12))
+def test_exchange_equals_union_over_components_whatever_the_history(history):
+    big = Grid.from_extent(0.0, 30000.0, 0.0, 1000.0, 10.0)
+    maps = [ProbabilisticMap(big, v) for v in range(4)]
+    ex = Exchange(maps)
+    truth = [set() for _ in maps]
+    for t, (xs, records) in enumerate(history):
+        for v, rec in enumerate(records):
+            if rec:
+                truth[v].add(maps[v].record(float(t), 5.0 + 10 * v, 505.0, -6.0))
+        pos = np.column_stack([xs, np.full(4, 500.0)])
+        for comp in ex.share(pos):
+            union = set().union(*(truth[i] for i in comp))
+            for i in comp:
+                truth[i] = set(union)
+        assert [m.ids for m in maps] == [frozenset(s) for s in truth]

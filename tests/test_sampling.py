@@ -169,3 +169,14 @@ def test_harness_flight_samples_and_reports():
     assert {r["sampler"] for r in rows} == {"paper", "random"} and all(0 <= r["on_level_mean"] <= 1 for r in rows)
     again = fly(f, make_sampler("paper"), 1e-6, (505.0, 300.0), 0, cfg, "here")
     assert np.array_equal(again.track, flights[0].track)  # seeded: reproducible
+
+
+def test_cli_ablate_writes_table_csv_and_pictures(tmp_path, capsys):
+    from nbtrack.cli import main
+
+    assert main(["ablate", "--samplers", "paper,best", "--out", str(tmp_path)]) == 2
+    rc = main(["ablate", "--hours", "0.02", "--seeds", "1", "--samplers", "paper,random", "--out", str(tmp_path)])
+    assert rc == 0
+    assert "| outside | 1e-07 | paper |" in capsys.readouterr().out
+    for name in ("runs.csv", "summary.csv", "summary.md", "tracks-outside.png", "tracks-inside-1e-07.png"):
+        assert (tmp_path / name).stat().st_size > 0
