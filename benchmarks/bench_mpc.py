@@ -4,7 +4,8 @@
 
 For each kind of step (typical tracking, near-collision, connectivity limit; 3 vehicles,
 n_gamma = 8, N = 5) it solves the same seeded random states with each formulation, in one
-process, one vehicle controller per formulation (persistent models, as in the closed loop),
+process, one vehicle controller per formulation (persistent models, as in the closed loop,
+warmed up once on other states),
 and prints median / p95 / max of the step time (model update + solve + decode) in ms, the
 binaries left and, with two formulations, the per-state ratio of the medians.
 """
@@ -50,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
         objs: dict[str, list[float]] = {}
         for form in args.formulations:
             ctrl = _controller(MPCParams(**{**base.__dict__, "formulation": form}))
+            for kind_w in KINDS:  # build the lazily made models once, outside the timing
+                ctrl.control(*random_situation(kind_w, np.random.default_rng(99), base))
             times[form], objs[form], nbin, bad = [], [], [], 0
             for st, tg in states:
                 t0 = time.perf_counter()

@@ -61,11 +61,17 @@ class PaperFormulation:
         return res
 
 
-def make_formulation(model: TrackingModel, params: MPCParams) -> Formulation:
-    """The step solver named by ``params.formulation``."""
+def make_formulation(model: TrackingModel, params: MPCParams,
+                     shared: dict | None = None) -> Formulation:
+    """The step solver named by ``params.formulation``.
+
+    ``shared`` is a cache of immutable per-size data (the fast formulation's templates)
+    that the controllers of one :class:`~nbtrack.control.mpc.DistributedMPC` share.
+    """
     if params.formulation == "paper":
         return PaperFormulation(model, params)
     if params.formulation == "fast":
         from .fast import FastFormulation
-        return FastFormulation(model, params)
+        templates = None if shared is None else shared.setdefault("fast_templates", {})
+        return FastFormulation(model, params, templates=templates)
     raise InputError("formulation", params.formulation, "'paper' or 'fast'")

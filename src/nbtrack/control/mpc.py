@@ -88,16 +88,18 @@ class SolveInfo:
 class VehicleController:
     """The controller of one vehicle: a solver per subsystem size and its previous plan."""
 
-    def __init__(self, params: MPCParams, models: dict[int, TrackingModel]):
+    def __init__(self, params: MPCParams, models: dict[int, TrackingModel],
+                 shared: dict | None = None):
         self.params = params
         self._models = models
+        self._shared = {} if shared is None else shared
         self._forms: dict[int, Formulation] = {}
         self._plan: np.ndarray | None = None  # own planned inputs (N, 2) of the last solve
         self._age = 0  # steps since that plan was made
 
     def _formulation(self, n: int) -> Formulation:
         if n not in self._forms:
-            self._forms[n] = make_formulation(self._models[n], self.params)
+            self._forms[n] = make_formulation(self._models[n], self.params, self._shared)
         return self._forms[n]
 
     def control(self, states: np.ndarray, targets: np.ndarray, own: int = 0,
@@ -140,12 +142,13 @@ class DistributedMPC:
         self.params = MPCParams() if params is None else params
         self.models = {n: build_tracking_model(n, self.params)
                        for n in range(1, self.params.n_max + 1)}
+        self._shared: dict = {}  # immutable per-size data shared by the controllers
         self._controllers: dict[int, VehicleController] = {}
 
     def controller(self, v: int) -> VehicleController:
         """Vehicle ``v``'s controller (created on first use)."""
         if v not in self._controllers:
-            self._controllers[v] = VehicleController(self.params, self.models)
+            self._controllers[v] = VehicleController(self.params, self.models, self._shared)
         return self._controllers[v]
 
     def control(self, v: int, states: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, SolveInfo]:

@@ -130,8 +130,15 @@ class Layout:
         return p * (2 * self.n_gamma + 1) + 2 * self.n_gamma
 
 
-def build_mld(n: int, params: MPCParams) -> MLDSystem:
-    """The MLD system (1b)-(1d) of an n-vehicle subsystem, paper form (eqs. 2-12)."""
+def build_mld(n: int, params: MPCParams, one_sided: bool = False) -> MLDSystem:
+    """The MLD system (1b)-(1d) of an n-vehicle subsystem, paper form (eqs. 2-12).
+
+    ``one_sided=True`` keeps only the direction of each implication that the penalties
+    need (eq. 5, eq. 10 and eq. 12 as ``sum b - b_col <= n_gamma - 1``); the binaries are
+    then no longer forced to their implied values, but every solution maps to a paper
+    solution of no higher cost, so the optimum is the same (up to the paper's epsilon).
+    Used by :mod:`nbtrack.control.fast`, which also replaces the Big-M constants.
+    """
     if n < 1:
         raise InputError("n", n, "at least one vehicle")
     L, T, ng = Layout(n, params.n_gamma), params.T_s, params.n_gamma
@@ -148,6 +155,9 @@ def build_mld(n: int, params: MPCParams) -> MLDSystem:
             R.add("dist", 0.0, x={px: s[g], py: c[g], tx: -s[g], ty: -c[g]}, z={v: -1.0})
     for p, (i, j) in enumerate(pairs(n)):
         (xi, yi), (xj, yj) = L.pos(i), L.pos(j)
+        if one_sided:
+            _one_sided_pair_rows(R, L, p, (xi, yi, xj, yj), params, bm, s, c)
+            continue
         for g in range(ng):
             proj = {xi: s[g], yi: c[g], xj: -s[g], yj: -c[g]}
             neg = {k: -v for k, v in proj.items()}
@@ -173,6 +183,20 @@ def build_mld(n: int, params: MPCParams) -> MLDSystem:
     return make_mld(A, B1, nd=L.nd, nz=n, E1=-R.matrix("u"), E2=R.matrix("d"),
                     E3=R.matrix("z"), E4=-R.matrix("x"), E5=np.array(R.rhs),
                     row_labels=R.labels)
+
+
+def _one_sided_pair_rows(R: _Rows, L: Layout, p: int, idx: tuple[int, int, int, int],
+                         params: MPCParams, bm: dict, s: np.ndarray, c: np.ndarray) -> None:
+    """Rows of pair ``p`` that force the penalised binaries (eqs. 5, 10, 12)."""
+    xi, yi, xj, yj = idx
+    for g in range(params.n_gamma):
+        proj = {xi: s[g], yi: c[g], xj: -s[g], yj: -c[g]}
+        R.add("com_upper", params.d_com, x=proj, d={L.com(p, g): -bm["M1"]})  # eq. 5
+        R.add("col_lower", -params.d_col - params.eps, x={k: -v for k, v in proj.items()},
+              d={L.colg(p, g): bm["m2"] - params.eps})  # eq. 10
+    # eq. 12 on integers: b_col = 0 => not all b_col^gamma = 1
+    R.add("colsum_one_sided", params.n_gamma - 1.0,
+          d={**{L.colg(p, g): 1.0 for g in range(params.n_gamma)}, L.col(p): -1.0})
 
 
 def build_cftoc(n: int, params: MPCParams, mld: MLDSystem | None = None) -> CFTOC:
@@ -250,14 +274,14 @@ class TrackingModel:
         L, ng = self.layout, self.params.n_gamma
         xs = sol[m.x_cols][:, :4 * n].reshape(N + 1, n, 4)
         us = sol[m.u_cols].reshape(N, n, 2)
-        d = np.rint(sol[m.d_cols]).reshape(N, L.n_pairs, 2 * ng + 1)
+        d = np.abs(np.rint(sol[m.d_cols])).reshape(N, L.n_pairs, 2 * ng + 1)
         return Plan(states=xs, inputs=us, d=sol[m.z_cols], b_com=d[:, :, :ng],
                     b_col_g=d[:, :, ng:2 * ng], b_col=d[:, :, 2 * ng])
 
 
-def build_tracking_model(n: int, params: MPCParams) -> TrackingModel:
-    """Build the paper-form tracking model of an n-vehicle subsystem."""
-    mld = build_mld(n, params)
+def build_tracking_model(n: int, params: MPCParams, one_sided: bool = False) -> TrackingModel:
+    """Build the tracking model of an n-vehicle subsystem (paper form unless ``one_sided``)."""
+    mld = build_mld(n, params, one_sided)
     prob = build_cftoc(n, params, mld)
     return TrackingModel(n=n, params=params, mld=mld, cftoc=prob, milp=transcribe(prob))
 

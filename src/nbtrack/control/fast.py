@@ -1,0 +1,431 @@
+"""An exact fast formulation of one controller step (issue 7).
+
+It solves the same problem as the paper's formulation (same optimum, up to the paper's
+epsilon in eqs. 6, 10, 12) with far fewer binaries:
+
+1. **One-sided implications** (:func:`~nbtrack.control.tracking.build_mld` with
+   ``one_sided=True``): only the direction of each Big-M implication that the penalties
+   need is kept (eqs. 5, 10, 12).
+2. **Reachability**: from the initial state, each vehicle's position at step k lies in
+   the intersection of two discs (acceleration-only and speed-only reach) and the work
+   area, which bounds every projection ``e_gamma . (p_i - p_j)`` to ``[L, U]``.
+   A binary whose condition cannot switch inside ``[L, U]`` is fixed (its row dropped,
+   a fixed 1 adds its penalty as a constant), and the Big-M constants of the others are
+   the tight ``U - d_com`` and ``L - d_col`` instead of the work area's.
+3. **Decomposition**: the vehicles left coupled by a kept binary form a graph; only the
+   controlled vehicle's component matters for its input. A vehicle with no coupling left
+   solves its own LP in a persistent HiGHS model (only the initial state changes).
+
+4. **A small branch and bound on a persistent LP**: the one-sided template of each size
+   is kept as one relaxed (continuous) HiGHS LP per vehicle; per step only bounds (the
+   initial state, the fixed binaries), the Big-M coefficients and the eq. 12 right-hand
+   sides change, and the dual simplex restarts from the last basis. With the q_delta
+   penalties the relaxation is usually integral at the root; otherwise a depth-first
+   branch and bound over the few free binaries finishes the job, and past a node limit
+   HiGHS's MIP solver gets the reduced model (binaries fixed, rows dropped).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .cftoc import MILPArrays
+from .highs import _STATUS, HighsSolver, SolveResult, solve_once
+from .params import MPCParams
+from .tracking import Layout, Plan, TrackingModel, build_tracking_model, directions, pairs
+
+_SAFETY = 1e-6  # m added to the reach bounds against round-off
+
+
+def reach_bounds(states: np.ndarray, params: MPCParams) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds (lo, hi), each (N, n, n_gamma), of ``e_gamma . p_v^k`` for k = 0..N-1 (m).
+
+    Disc 1: centre ``p0 + k T v0``, radius ``a_max T^2 k^2 / 2`` (acceleration only).
+    Disc 2: centre ``p0``, radius ``sum_j (T |v^j| + T^2 a_max / 2)`` with
+    ``|v^j| <= min(v_max, |v0| + j T a_max)`` for j >= 1 (speed). For k >= 1 also the work
+    area. All three hold for every feasible plan, so the bounds are valid.
+    """
+    p = params
+    st = np.asarray(states, dtype=float).reshape(-1, 4)
+    s, c = directions(p.n_gamma)
+    k = np.arange(p.N, dtype=float)
+    T = p.T_s
+    p0 = st[:, 0:1] * s + st[:, 1:2] * c                        # (n, g)
+    v0 = st[:, 2:3] * s + st[:, 3:4] * c
+    spd0 = np.hypot(st[:, 2], st[:, 3])                          # (n,)
+    j = np.arange(p.N, dtype=float)
+    spd = np.minimum(spd0[:, None] + j * T * p.a_max, p.v_max)   # (n, N) bound on |v^j|
+    spd[:, 0] = spd0
+    step = T * spd + 0.5 * T * T * p.a_max
+    r2 = np.concatenate([np.zeros((st.shape[0], 1)), np.cumsum(step, axis=1)[:, :-1]], axis=1)
+    r1 = 0.5 * p.a_max * T * T * k ** 2                          # (N,)
+    c1 = p0[None] + (k * T)[:, None, None] * v0[None]            # (N, n, g)
+    lo = np.maximum(c1 - r1[:, None, None], p0[None] - r2.T[:, :, None])
+    hi = np.minimum(c1 + r1[:, None, None], p0[None] + r2.T[:, :, None])
+    box_lo = np.minimum(s * p.xmin, s * p.xmax) + np.minimum(c * p.ymin, c * p.ymax)
+    box_hi = np.maximum(s * p.xmin, s * p.xmax) + np.maximum(c * p.ymin, c * p.ymax)
+    lo[1:] = np.maximum(lo[1:], box_lo)
+    hi[1:] = np.minimum(hi[1:], box_hi)
+    return lo - _SAFETY, hi + _SAFETY
+
+
+def pair_bounds(states: np.ndarray, params: MPCParams) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds (L, U), each (N, pairs, n_gamma), of ``e_gamma . (p_i - p_j)`` (m)."""
+    lo, hi = reach_bounds(states, params)
+    n = lo.shape[1]
+    ii = np.array([i for i, _ in pairs(n)], dtype=int)
+    jj = np.array([j for _, j in pairs(n)], dtype=int)
+    return lo[:, ii] - hi[:, jj], hi[:, ii] - lo[:, jj]
+
+
+@dataclass(frozen=True)
+class Pruning:
+    """Which binaries of a step stay free (N, pairs, n_gamma / N, pairs masks)."""
+
+    com_keep: np.ndarray
+    com_one: np.ndarray
+    colg_keep: np.ndarray
+    colg_one: np.ndarray
+    col_keep: np.ndarray
+    col_one: np.ndarray
+    L: np.ndarray
+    U: np.ndarray
+
+    @property
+    def constant(self) -> int:
+        """Number of penalised binaries fixed to 1 (each costs q_delta)."""
+        return int(self.com_one.sum() + self.col_one.sum())
+
+    def coupled_pairs(self) -> np.ndarray:
+        """Per pair: True when a binary of it is still free at some step."""
+        return self.com_keep.any(axis=(0, 2)) | self.col_keep.any(axis=0)
+
+
+def prune(states: np.ndarray, params: MPCParams) -> Pruning:
+    """Fix every binary whose condition cannot switch within the reach bounds.
+
+    com: ``U <= d_com`` => b_com = 0; ``L > d_com`` => b_com = 1 (eq. 5 forces it).
+    col: some gamma with ``L >= d_col + eps`` => no collision possible, b_col = 0;
+    otherwise ``U < d_col + eps`` => b_col^gamma = 1 (eq. 10 forces it), and when all
+    are fixed so, b_col = 1 (eq. 12 forces it).
+    """
+    L, U = pair_bounds(states, params)
+    dc, dl, e = params.d_com, params.d_col, params.eps
+    com_one = L > dc
+    com_keep = (U > dc) & ~com_one
+    maybe = ~np.any(L >= dl + e, axis=2)                       # (N, P) collision possible
+    colg_keep = maybe[..., None] & (U >= dl + e)
+    colg_one = maybe[..., None] & ~colg_keep
+    col_keep = maybe & colg_keep.any(axis=2)
+    col_one = maybe & ~col_keep
+    return Pruning(com_keep, com_one, colg_keep, colg_one, col_keep, col_one, L, U)
+
+
+class FastTemplate:
+    """The one-sided model of one subsystem size and the index maps to cut it down."""
+
+    def __init__(self, n: int, params: MPCParams):
+        self.n, self.params = n, params
+        self.model: TrackingModel = build_tracking_model(n, params, one_sided=True)
+        m, lay, ng, N = self.model.milp, Layout(n, params.n_gamma), params.n_gamma, params.N
+        P = lay.n_pairs
+        self.A = sp.csr_array(m.A)
+        self.A.sort_indices()
+        g = np.arange(ng)
+        pp = np.arange(P)
+        self.com_cols = m.d_cols[:, [lay.com(q, h) for q in pp for h in g]].reshape(N, P, ng)
+        self.colg_cols = m.d_cols[:, [lay.colg(q, h) for q in pp for h in g]].reshape(N, P, ng)
+        self.col_cols = m.d_cols[:, [lay.col(q) for q in pp]].reshape(N, P)
+        grp = m.row_groups
+        self.com_rows = grp.get("com_upper", np.zeros(0, int)).reshape(N, P, ng)
+        self.colg_rows = grp.get("col_lower", np.zeros(0, int)).reshape(N, P, ng)
+        self.sum_rows = grp.get("colsum_one_sided", np.zeros(0, int)).reshape(N, P)
+        self.com_pos = self._positions(self.com_rows, self.com_cols)
+        self.colg_pos = self._positions(self.colg_rows, self.colg_cols)
+        self.binary = m.integrality.astype(bool)
+
+    def _positions(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Index into ``A.data`` of each (row, col) entry (same shape as rows)."""
+        out = np.empty(rows.shape, dtype=np.int64)
+        for idx in np.ndindex(rows.shape):
+            r, cidx = rows[idx], cols[idx]
+            lo, hi = self.A.indptr[r], self.A.indptr[r + 1]
+            out[idx] = lo + np.searchsorted(self.A.indices[lo:hi], cidx)
+        return out
+
+    def reduced(self, pr: Pruning) -> tuple[MILPArrays, np.ndarray]:
+        """The step's MILP with fixed binaries removed and tight Big-M; and its columns."""
+        p, m = self.params, self.model.milp
+        data = self.A.data.copy()
+        data[self.com_pos] = -(pr.U - p.d_com)                  # eq. 5 with M = U - d_com
+        data[self.colg_pos] = (pr.L - p.d_col) - p.eps          # eq. 10 with m = L - d_col
+        row_ub = m.row_ub.copy()
+        row_ub[self.sum_rows] -= pr.colg_one.sum(axis=2)        # fixed ones leave eq. 12
+        keep_col = ~self.binary
+        keep_col[self.com_cols[pr.com_keep]] = True
+        keep_col[self.colg_cols[pr.colg_keep]] = True
+        keep_col[self.col_cols[pr.col_keep]] = True
+        keep_row = np.ones(m.n_rows, dtype=bool)
+        keep_row[self.com_rows[~pr.com_keep]] = False
+        keep_row[self.colg_rows[~pr.colg_keep]] = False
+        keep_row[self.sum_rows[~pr.col_keep]] = False
+        A = sp.csr_array((data, self.A.indices, self.A.indptr), shape=self.A.shape)
+        cols = np.flatnonzero(keep_col)
+        A = A[np.flatnonzero(keep_row)][:, cols]
+        red = MILPArrays(
+            c=m.c[cols], A=sp.csc_array(A), row_lb=m.row_lb[keep_row], row_ub=row_ub[keep_row],
+            col_lb=m.col_lb[cols], col_ub=m.col_ub[cols], integrality=m.integrality[cols],
+            x_cols=m.x_cols, u_cols=m.u_cols, d_cols=m.d_cols, z_cols=m.z_cols,
+            offset=p.q_delta * pr.constant)
+        return red, cols
+
+
+def implied_plan(model: TrackingModel, sol: np.ndarray) -> Plan:
+    """A :class:`Plan` whose binaries are the values eqs. 4, 7, 8 imply for its positions."""
+    plan = model.decode(sol)
+    s, c = directions(model.params.n_gamma)
+    ii = [i for i, _ in pairs(model.n)]
+    jj = [j for _, j in pairs(model.n)]
+    w = plan.states[:-1, ii, :2] - plan.states[:-1, jj, :2]     # (N, P, 2)
+    proj = w[..., :1] * s + w[..., 1:2] * c
+    b_com = (proj - model.params.d_com > 0).astype(float)
+    b_colg = (proj - model.params.d_col <= 0).astype(float)
+    return Plan(plan.states, plan.inputs, plan.d, b_com, b_colg, b_colg.min(axis=2))
+
+
+class FastFormulation:
+    """Exact fast step solver for one subsystem size (see the module docstring).
+
+    ``decompose=False`` always solves the whole subsystem (its objective is then the
+    paper's optimum); with ``decompose=True`` the objective covers only the controlled
+    vehicle's component. ``max_nodes`` bounds the own branch and bound before HiGHS's MIP
+    solver takes over.
+    """
+
+    def __init__(self, model: TrackingModel, params: MPCParams, decompose: bool = True,
+                 templates: dict[int, FastTemplate] | None = None, max_nodes: int = 400):
+        self.params, self.n, self.decompose, self.max_nodes = params, model.n, decompose, max_nodes
+        self._templates = {} if templates is None else templates
+        self._lps: dict[int, RelaxedLP] = {}
+        self._own_lp: HighsSolver | None = None
+        self._one = build_tracking_model(1, params) if model.n > 1 else model
+        self.n_binaries = 0
+        self.last_plan: Plan | None = None
+        self.last_vehicles: tuple[int, ...] = ()
+        self.last_path = ""
+
+    def _template(self, n: int) -> FastTemplate:
+        if n not in self._templates:
+            self._templates[n] = FastTemplate(n, self.params)
+        return self._templates[n]
+
+    def _lp(self, n: int) -> RelaxedLP:
+        if n not in self._lps:
+            self._lps[n] = RelaxedLP(self._template(n), self.params)
+        return self._lps[n]
+
+    def _component(self, pr: Pruning, own: int) -> list[int]:
+        """Vehicles coupled to ``own`` through free binaries (sorted)."""
+        edges = [pq for pq, keep in zip(pairs(self.n), pr.coupled_pairs()) if keep]
+        comp, grow = {own}, True
+        while grow:
+            grow = False
+            for i, j in edges:
+                if (i in comp) != (j in comp):
+                    comp |= {i, j}
+                    grow = True
+        return sorted(comp)
+
+    def solve(self, states, targets, own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
+        """Solve the step; returns the result and vehicle ``own``'s inputs (N, 2)."""
+        import time
+
+        t0 = time.perf_counter()
+        st = np.asarray(states, dtype=float).reshape(-1, 4)
+        tg = np.asarray(targets, dtype=float).reshape(-1, 2)
+        vehicles = list(range(self.n))
+        pr = prune(st, self.params) if self.n > 1 else None
+        if self.decompose and pr is not None:
+            vehicles = self._component(pr, own)
+            if len(vehicles) < self.n:
+                pr = prune(st[vehicles], self.params) if len(vehicles) > 1 else None
+        if pr is None:
+            res, u = self._solve_alone(st[own], tg[own], own)
+        else:
+            res, u = self._solve_coupled(st[vehicles], tg[vehicles], vehicles.index(own), pr,
+                                         vehicles, t0)
+        return SolveResult(res.status, res.has_solution, res.objective, res.x,
+                           time.perf_counter() - t0, res.mip_gap, res.nodes), u
+
+    def _solve_alone(self, st, tg, own: int) -> tuple[SolveResult, np.ndarray | None]:
+        """The own vehicle's LP in a persistent model (no coupling left)."""
+        if self._own_lp is None:
+            self._own_lp = HighsSolver(self._one.milp, self.params.time_limit_s,
+                                       self.params.mip_rel_gap)
+        self.n_binaries, self.last_vehicles, self.last_path = 0, (own,), "alone"
+        res = self._own_lp.solve(self._one.initial_state(st[None], tg[None]))
+        if not res.has_solution:
+            self.last_plan = None
+            return res, None
+        self.last_plan = self._one.decode(res.x)
+        return res, self.last_plan.inputs[:, 0, :].copy()
+
+    def _solve_coupled(self, st, tg, own: int, pr: Pruning, vehicles: list[int],
+                       t0: float) -> tuple[SolveResult, np.ndarray | None]:
+        """Branch and bound on the persistent relaxed LP; HiGHS MIP past the node limit."""
+        import time
+
+        m = len(vehicles)
+        tpl, lp = self._template(m), self._lp(m)
+        x0 = tpl.model.initial_state(st, tg)
+        lb, ub = lp.setup(x0, pr)
+        self.n_binaries = int(np.count_nonzero(ub > lb))
+        self.last_vehicles = tuple(vehicles)
+        deadline = t0 + self.params.time_limit_s
+        status, obj, x, nodes = lp.branch_and_bound(lb, ub, deadline, self.max_nodes)
+        self.last_path = f"bnb {nodes} nodes"
+        if status == "node_limit" or status.startswith("lp "):
+            red, cols = tpl.reduced(pr)
+            flb, fub = tpl.model.milp.bounds_for(x0)
+            left = max(deadline - time.perf_counter(), 1e-3)
+            res = solve_once(red, flb[cols], fub[cols], left, self.params.mip_rel_gap)
+            self.last_path += " + highs mip"
+            status, obj, nodes = res.status, res.objective, nodes + res.nodes
+            x = None
+            if res.has_solution:
+                x = np.zeros(tpl.model.milp.n_cols)
+                x[cols] = res.x
+        if x is None:
+            self.last_plan = None
+            return SolveResult(status, False, float("nan"), None, 0.0, nodes=nodes), None
+        self.last_plan = implied_plan(tpl.model, x)
+        return SolveResult(status, True, obj, x, 0.0, nodes=nodes), self.last_plan.inputs[:, own, :].copy()
+
+    def write(self, path: str, states, targets) -> SolveResult:
+        """Solve the step without decomposition and write its reduced MILP to ``path``."""
+        st = np.asarray(states, dtype=float).reshape(-1, 4)
+        tg = np.asarray(targets, dtype=float).reshape(-1, 2)
+        keep, self.decompose = self.decompose, False
+        try:
+            res, _ = self.solve(st, tg)
+        finally:
+            self.decompose = keep
+        if self.n == 1:
+            milp = self._one.milp
+            _write_milp(milp, path, milp.bounds_for(self._one.initial_state(st, tg)))
+            return res
+        tpl = self._template(self.n)
+        red, cols = tpl.reduced(prune(st, self.params))
+        flb, fub = tpl.model.milp.bounds_for(tpl.model.initial_state(st, tg))
+        _write_milp(red, path, (flb[cols], fub[cols]))
+        return res
+
+
+def _write_milp(milp: MILPArrays, path: str, bounds=None) -> None:
+    from .highs import _new_highs, _pass
+
+    h = _new_highs(1.0, 1e-7)
+    lb, ub = (milp.col_lb, milp.col_ub) if bounds is None else bounds
+    _pass(h, milp, lb, ub)
+    h.writeModel(str(path))
+
+
+_INT_TOL = 1e-6
+
+
+class RelaxedLP:
+    """The one-sided template of one size as a persistent continuous HiGHS LP."""
+
+    def __init__(self, tpl: FastTemplate, params: MPCParams):
+        from .highs import _new_highs, _pass
+
+        self.tpl, self.params = tpl, params
+        m = tpl.model.milp
+        self.m = m
+        self._h = _new_highs(params.time_limit_s, 0.0)
+        _pass(self._h, MILPArrays(**{**m.__dict__, "integrality": np.zeros_like(m.integrality)}),
+              m.col_lb, m.col_ub)
+        self._bin = np.flatnonzero(m.integrality).astype(np.int32)
+        self._x0 = m.x_cols[0].astype(np.int32)
+        self._sum_rows = tpl.sum_rows.ravel().astype(np.int32)
+        self._coef = [(int(r), int(c)) for r, c in zip(tpl.com_rows.ravel(), tpl.com_cols.ravel())]
+        self._coef += [(int(r), int(c)) for r, c in zip(tpl.colg_rows.ravel(), tpl.colg_cols.ravel())]
+
+    def setup(self, x0: np.ndarray, pr: Pruning) -> tuple[np.ndarray, np.ndarray]:
+        """Load one step: x^0, fixed binaries, tight Big-M, eq. 12 rows; returns the
+        binaries' bounds (lb, ub over ``self._bin``)."""
+        p, tpl, h = self.params, self.tpl, self._h
+        h.changeColsBounds(len(self._x0), self._x0, x0, x0)
+        # every coefficient is set each step, from reach bounds valid for fixed ones too
+        vals = np.concatenate([-np.maximum(pr.U - p.d_com, 0.0).ravel(),
+                               (np.minimum(pr.L - p.d_col, 0.0) - p.eps).ravel()])
+        for (r, c), v in zip(self._coef, vals):
+            h.changeCoeff(r, c, float(v))
+        lb = np.zeros(self.m.n_cols)
+        ub = np.zeros(self.m.n_cols)
+        ub[tpl.com_cols[pr.com_keep]] = 1.0
+        lb[tpl.com_cols[pr.com_one]] = ub[tpl.com_cols[pr.com_one]] = 1.0
+        lb[tpl.colg_cols] = ub[tpl.colg_cols] = 1.0        # fixed 1 unless kept
+        lb[tpl.colg_cols[pr.colg_keep]] = 0.0
+        ub[tpl.col_cols[pr.col_keep]] = 1.0
+        lb[tpl.col_cols[pr.col_one]] = ub[tpl.col_cols[pr.col_one]] = 1.0
+        maybe = (pr.col_keep | pr.col_one).ravel()
+        # eq. 12 only where a collision is possible (elsewhere all b^gamma = 1, b_col = 0)
+        rub = np.where(maybe, p.n_gamma - 1.0, np.inf)
+        h.changeRowsBounds(len(self._sum_rows), self._sum_rows,
+                           np.full(len(self._sum_rows), -np.inf), rub)
+        return lb[self._bin], ub[self._bin]
+
+    def run(self, lb: np.ndarray, ub: np.ndarray) -> tuple[str, float, np.ndarray | None]:
+        """Solve the relaxation with the binaries' bounds ``lb``/``ub``."""
+        h = self._h
+        h.changeColsBounds(len(self._bin), self._bin, lb, ub)
+        h.run()
+        status = _STATUS.get(h.getModelStatus(), "error")
+        if status != "optimal":
+            return status, float("nan"), None
+        return status, float(h.getInfo().objective_function_value), np.array(h.getSolution().col_value)
+
+    def branch_and_bound(self, lb0: np.ndarray, ub0: np.ndarray, deadline: float,
+                         max_nodes: int = 400) -> tuple[str, float, np.ndarray | None, int]:
+        """Depth-first LP branch and bound over the free binaries.
+
+        Returns (status, objective, x, nodes); status "optimal", "infeasible",
+        "node_limit" or "time_limit" (the last two with the incumbent, if any).
+        """
+        import time
+
+        gap = self.params.mip_rel_gap
+        best, best_x, nodes = np.inf, None, 0
+        stack = [(lb0, ub0)]
+        while stack:
+            if nodes >= max_nodes or time.perf_counter() > deadline:
+                return ("node_limit" if nodes >= max_nodes else "time_limit"), best, best_x, nodes
+            lb, ub = stack.pop()
+            nodes += 1
+            status, obj, x = self.run(lb, ub)
+            if x is None:
+                if status != "infeasible":
+                    return f"lp {status}", best, best_x, nodes
+                continue
+            if np.isfinite(best) and obj >= best - (1e-9 + gap * abs(best)):
+                continue
+            b = x[self._bin]
+            frac = np.abs(b - np.rint(b))
+            j = int(np.argmax(frac))
+            if frac[j] <= _INT_TOL:
+                best, best_x = obj, x
+                continue
+            # the child with b = 1 is popped first (direction excluded / condition
+            # violated); measured on near-collision steps it needs the fewest nodes
+            for val in (0.0, 1.0):
+                clb, cub = lb.copy(), ub.copy()
+                clb[j] = cub[j] = val
+                stack.append((clb, cub))
+        if best_x is None:
+            return "infeasible", float("nan"), None, nodes
+        return "optimal", best, best_x, nodes
+

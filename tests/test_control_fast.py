@@ -1,0 +1,102 @@
+"""The fast formulation reaches the paper formulation's optimum (issue 7, item 2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nbtrack.control import MPCParams, build_tracking_model
+from nbtrack.control.fast import FastFormulation, pair_bounds
+from nbtrack.control.formulation import PaperFormulation
+from nbtrack.control.highs import solve_once
+from nbtrack.control.situations import KINDS, random_situation
+from nbtrack.control.tracking import directions, pairs
+
+P = MPCParams()
+
+
+def _tolerance(obj: float, params: MPCParams = P, n: int = 3) -> float:
+    """Allowed objective difference: solver gap plus the paper's epsilon band (eqs. 6, 10,
+    12 forbid projections within eps of a threshold; the fast form does not), priced at
+    q_z per metre for each vehicle and step."""
+    return 1e-6 * abs(obj) + params.q_z * params.eps * params.N * n
+
+
+@pytest.fixture(scope="module")
+def forms():
+    model = build_tracking_model(3, P)
+    return (PaperFormulation(model, P), FastFormulation(model, P, decompose=False),
+            FastFormulation(model, P, decompose=True), model)
+
+
+def _cases(count: int, seed: int):
+    for kind in KINDS:
+        rng = np.random.default_rng([seed, KINDS.index(kind)])
+        for i in range(count):
+            yield kind, i, random_situation(kind, rng, P)
+
+
+def _paper_objective_with_first_input(model, st, tg, own, u0) -> float:
+    """Optimum of the paper's MILP with vehicle ``own``'s first input fixed to ``u0``."""
+    m = model.milp
+    lb, ub = m.bounds_for(model.initial_state(st, tg))
+    lb[m.u_cols[0, 2 * own:2 * own + 2]] = u0
+    ub[m.u_cols[0, 2 * own:2 * own + 2]] = u0
+    res = solve_once(m, lb, ub, 30.0, P.mip_rel_gap)
+    assert res.optimal, res.status
+    return res.objective
+
+
+def _check(forms, st, tg):
+    paper, whole, parts, model = forms
+    rp, _ = paper.solve(st, tg)
+    rw, _ = whole.solve(st, tg)
+    assert rp.optimal and rw.optimal
+    assert abs(rp.objective - rw.objective) <= _tolerance(rp.objective), (rp.objective, rw.objective)
+    for own in range(3):  # the input "fast" applies is optimal for the paper's problem
+        rf, u = parts.solve(st, tg, own)
+        assert rf.optimal
+        fixed = _paper_objective_with_first_input(model, st, tg, own, u[0])
+        assert fixed <= rp.objective + _tolerance(rp.objective), (own, fixed, rp.objective)
+
+
+@pytest.mark.parametrize("kind,i,case", list(_cases(8, 0)), ids=lambda v: str(v) if not isinstance(v, tuple) else "")
+def test_fast_equals_paper(forms, kind, i, case):
+    _check(forms, *case)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind,i,case", list(_cases(25, 1)), ids=lambda v: str(v) if not isinstance(v, tuple) else "")
+def test_fast_equals_paper_many(forms, kind, i, case):
+    _check(forms, *case)
+
+
+def test_reach_bounds_hold_for_paper_plans(forms):
+    """Every projection of a paper plan lies inside the reach bounds used for pruning."""
+    paper = forms[0]
+    s, c = directions(P.n_gamma)
+    for kind, _, (st, tg) in _cases(3, 2):
+        res, _ = paper.solve(st, tg)
+        plan = paper.last_plan
+        L, U = pair_bounds(st, P)
+        for q, (i, j) in enumerate(pairs(3)):
+            w = plan.states[:-1, i, :2] - plan.states[:-1, j, :2]
+            proj = w[:, :1] * s + w[:, 1:2] * c
+            assert np.all(proj >= L[:, q] - 1e-6) and np.all(proj <= U[:, q] + 1e-6), kind
+
+
+def test_fast_closed_loop_head_on_keeps_d_col():
+    from nbtrack.control import DistributedMPC, double_integrator_step, polygonal_norm
+
+    params = MPCParams(formulation="fast")
+    mpc = DistributedMPC(params)
+    st = np.array([[5000., 5000, 0, 0], [5040, 5000, 0, 0]])
+    tg = np.array([[5300., 5000], [4740, 5000]])
+    dmin = np.inf
+    for _ in range(30):
+        u, infos = mpc.step(st, tg)
+        assert not any(i.fallback for i in infos)
+        st = double_integrator_step(st, u, params.T_s)
+        dmin = min(dmin, polygonal_norm(st[0, :2] - st[1, :2], params.n_gamma))
+    assert dmin >= params.d_col
+    assert st[0, 0] > 5200 and st[1, 0] < 4840
