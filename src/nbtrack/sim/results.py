@@ -1,0 +1,139 @@
+"""From a finished record to figures: the metrics of a run and its results folder."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import metrics, plots
+from ..plume import Field
+from ..scenario import Scenario, dumps
+from . import recorder as rec_io
+from .recorder import Recorder
+
+
+@dataclass
+class Result:
+    """A finished (or stopped) run: its scenario, record, metrics and where it was written."""
+
+    scenario: Scenario
+    field: Field
+    record: Recorder
+    metrics: dict
+    out: Path | None = None
+    reconstruction_log10: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def levels(self) -> list[dict]:
+        return self.metrics["levels"]
+
+
+def _samples_until(rec: Recorder, t: float) -> np.ndarray:
+    """Samples (k, 3): x, y, measured log10, of all samples taken at or before ``t`` s."""
+    if not rec.samples:
+        return np.empty((0, 3))
+    a = np.array([(r[0], r[2], r[3], r[4]) for r in rec.samples], dtype=float)
+    a = a[a[:, 0] <= t + 1e-9]
+    return np.column_stack([a[:, 1], a[:, 2], np.log10(a[:, 3])])
+
+
+def reconstruction_at(rec: Recorder, fld: Field, t: float, floor: float) -> np.ndarray:
+    """The team's reconstruction (SPEC decision 11) from the samples taken up to ``t`` s."""
+    s = _samples_until(rec, t)
+    return metrics.reconstruct(s[:, 0], s[:, 1], s[:, 2], fld.grid, np.log10(floor))
+
+
+def evaluate(rec: Recorder, fld: Field, scn: Scenario, wall_s: float) -> tuple[dict, np.ndarray]:
+    """All figures of SPEC "How we measure" for a record; returns (metrics, final reconstruction)."""
+    floor = scn.sampling.floor
+    dt = scn.control.sample_time
+    t_end = rec.done * dt
+    truth = fld.log10(floor)
+    final = reconstruction_at(rec, fld, t_end, floor)
+    xy = np.column_stack([rec.sample_array("x_m"), rec.sample_array("y_m")]) if rec.samples else np.empty((0, 2))
+    true_at = np.log10(np.maximum(rec.sample_array("true_kg_m3"), floor)) if rec.samples else np.empty(0)
+    level_col = rec.sample_array("level_kg_m3") if rec.samples else np.empty(0)
+    levels = []
+    for lv in scn.levels:
+        mine = np.isclose(level_col, lv, rtol=1e-9)
+        levels.append(metrics.level_scores(final, truth, fld.grid, lv, xy, true_at[mine]).as_dict())
+    done = slice(0, rec.done)
+    solves = rec.solve_seconds
+    out = {
+        "levels": levels,
+        "connectivity_share": float(np.mean(rec.connected[done])) if rec.done else float("nan"),
+        "within_dcom_share": float(np.mean(rec.within_dcom[done])) if rec.done else float("nan"),
+        "min_pair_distance_m": float(rec.min_pair[done].min()) if rec.done else float("inf"),
+        "min_pair_distance_between_steps_m": float(rec.min_pair_between_steps[done].min())
+        if rec.done else float("inf"),
+        "max_pair_distance_m": float(rec.max_pair[done].max()) if rec.done else 0.0,
+        "mpc": {**metrics.timing_summary(solves), "fallbacks": int(rec.fallbacks), "solves": len(solves)},
+        "samples": len(rec.samples),
+        "steps": int(rec.done),
+        "sim_s": float(t_end),
+        "wall_s": float(wall_s),
+        "realtime_factor": float(t_end / wall_s) if wall_s > 0 else float("inf"),
+        "seed": int(scn.seed),
+    }
+    return out, final
+
+
+def f1_timeseries(rec: Recorder, fld: Field, scn: Scenario) -> tuple[np.ndarray, dict]:
+    """F1 per level every ``output.metrics_interval`` s (and at the end)."""
+    floor = scn.sampling.floor
+    t_end = rec.done * scn.control.sample_time
+    times = np.arange(scn.output.metrics_interval, t_end, scn.output.metrics_interval)
+    times = np.append(times, t_end)
+    truth = fld.log10(floor)
+    f1 = {lv: [] for lv in scn.levels}
+    for t in times:
+        r = reconstruction_at(rec, fld, t, floor)
+        for lv in scn.levels:
+            ll = np.log10(lv)
+            f1[lv].append(metrics.set_scores(r >= ll, truth >= ll)[0])
+    return times, f1
+
+
+def write_folder(out: Path, result: Result) -> Path:
+    """Write the results folder of ``result`` into ``out`` (created if needed)."""
+    out = Path(out)
+    figs = out / "figures"
+    figs.mkdir(parents=True, exist_ok=True)
+    scn, rec, fld = result.scenario, result.record, result.field
+    dt = scn.control.sample_time
+    floor = scn.sampling.floor
+    (out / "config.toml").write_text(dumps(scn))
+    rec_io.write_metrics(out / "metrics.json", result.metrics)
+    rec_io.write_samples(out / "samples.csv", rec)
+    rec_io.write_trajectories(out / "trajectories.csv", rec, dt)
+    truth = fld.log10(floor)
+    final = result.reconstruction_log10
+    rec_io.write_reconstruction(out / "reconstruction.nc", fld.grid, final, truth, floor)
+    _figures(figs, result, truth, final)
+    return out
+
+
+def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray) -> None:
+    scn, rec, fld = result.scenario, result.record, result.field
+    dt = scn.control.sample_time
+    floor_l = np.log10(scn.sampling.floor)
+    t_end = rec.done * dt
+    snaps = [h * 3600 for h in scn.output.snapshot_hours if h * 3600 < t_end] + [t_end]
+    vehicle_col = rec.sample_array("vehicle") if rec.samples else np.empty(0)
+    time_col = rec.sample_array("time_s") if rec.samples else np.empty(0)
+    xy = np.column_stack([rec.sample_array("x_m"), rec.sample_array("y_m")]) if rec.samples else np.empty((0, 2))
+    for letter, t in zip("abc", snaps[-3:] if len(snaps) > 3 else snaps):
+        k = int(round(t / dt))
+        tracks = [rec.trajectory[:k, v, :2] for v in range(rec.n_vehicles)]
+        samples = [xy[(vehicle_col == v) & (time_col <= t)] for v in range(rec.n_vehicles)]
+        field_t = final if t == t_end else reconstruction_at(rec, fld, t, scn.sampling.floor)
+        plots.snapshot(figs / f"fig3{letter}_{t / 3600:.1f}h.png", fld.grid, truth, field_t, floor_l, scn.levels,
+                       tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)")
+    plots.comparison(figs / "fig3d_reconstruction.png", fld.grid, truth, final, floor_l, scn.levels)
+    times, f1 = f1_timeseries(rec, fld, scn)
+    steps = np.arange(rec.done) * dt
+    plots.timeseries(figs / "metrics_over_time.png", times, f1, steps,
+                     rec.min_pair_between_steps[: rec.done], rec.max_pair[: rec.done], scn.control.d_col,
+                     scn.control.d_com)
