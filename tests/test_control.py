@@ -189,18 +189,27 @@ def _state_doc(st, tg):
                          for s, t in zip(st.tolist(), tg.tolist())]}
 
 
-@pytest.mark.parametrize("name", list(SITUATIONS))
-def test_milp_export_resolves_with_scip(tmp_path, capsys, name):
+# a pair beyond d_com already at k = 0: the fast form fixes binaries to 1 (objective offset)
+APART = (np.array([[2000., 5000, -5, 0], [5100, 5000, 5, 0]]),
+         np.array([[1500., 5000], [6000, 5000]]))
+
+
+@pytest.mark.parametrize("formulation", ["paper", "fast"])
+@pytest.mark.parametrize("name", list(SITUATIONS) + ["apart"])
+def test_milp_export_resolves_with_scip(tmp_path, capsys, name, formulation):
     pyscipopt = pytest.importorskip("pyscipopt")
     from nbtrack.cli import main
 
-    st, tg = SITUATIONS[name]
+    st, tg = SITUATIONS.get(name, APART)
     state = tmp_path / "state.json"
     state.write_text(json.dumps(_state_doc(st, tg)))
     out = tmp_path / "step.mps"
-    assert main(["milp-export", str(state), "--out", str(out)]) == 0
-    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert main(["milp-export", str(state), "--out", str(out), "--formulation", formulation]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1  # exactly one JSON line
+    summary = json.loads(lines[0])
     assert summary["status"] == "optimal" and out.exists()
+    assert summary["formulation"] == formulation
     m = pyscipopt.Model()
     m.hideOutput()
     m.readProblem(str(out))

@@ -52,9 +52,14 @@ class SolveResult:
         return self.status == "optimal"
 
 
-def _new_highs(time_limit_s: float, mip_rel_gap: float) -> highspy.Highs:
-    h = highspy.Highs()
-    h.silent()
+# the bare pybind class: the Python wrapper prints a banner on stdout when first made,
+# which would spoil the one JSON line of ``nbtrack milp-export``
+_HighsClass = getattr(highspy, "_Highs", highspy.Highs)
+
+
+def _new_highs(time_limit_s: float, mip_rel_gap: float):
+    """A silent, single-threaded HiGHS instance with the given limits."""
+    h = _HighsClass()
     for name, value in (("output_flag", False), ("threads", 1), ("time_limit", float(time_limit_s)),
                         ("mip_rel_gap", float(mip_rel_gap)), ("random_seed", 0)):
         h.setOptionValue(name, value)
