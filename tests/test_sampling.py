@@ -180,3 +180,19 @@ def test_cli_ablate_writes_table_csv_and_pictures(tmp_path, capsys):
     assert "| outside | 1e-07 | paper |" in capsys.readouterr().out
     for name in ("runs.csv", "summary.csv", "summary.md", "tracks-outside.png", "tracks-inside-1e-07.png"):
         assert (tmp_path / name).stat().st_size > 0
+
+
+def test_agent_proposes_when_free_and_records_after_the_dwell():
+    from nbtrack.sampling import SamplingAgent
+
+    params = SamplingParams()
+    agent = SamplingAgent(params.new_map(GRID, 2), make_sampler("paper", params), 1e-6, params,
+                          np.random.default_rng(0))
+    f = radial_field()
+    goal = agent.target(505.0, 505.0, 0.0)
+    assert agent.target(505.0, 505.0, 0.0) is goal and agent.proposals == 1  # kept until processed
+    assert agent.observe(f, goal.x, goal.y, 1.0).status is PointStatus.PENDING
+    assert agent.observe(f, goal.x, goal.y, 2.0).status is PointStatus.PROCESSED
+    (rec,) = agent.map.sample_records()
+    assert (rec.vehicle, rec.t, rec.x, rec.y) == (2, 2.0, goal.x, goal.y)
+    assert agent.target(goal.x, goal.y, 2.0) is not goal and agent.proposals == 2

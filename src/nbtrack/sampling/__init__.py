@@ -5,9 +5,11 @@
   (``paper``, ``paper-decay``, ``paper-gaussian``, ``random``).
 - :class:`TwoStageSampler` with pluggable estimator and :class:`CandidateScore`.
 - :class:`SamplingPoints`, :class:`PointStatus`, :func:`measure` -- points and the sensor.
+- :class:`SamplingAgent` -- one vehicle's map + sampler + level + points + RNG, per step.
 - :mod:`nbtrack.sampling.harness` -- the single-vehicle sampler harness (``nbtrack ablate``).
 """
 
+from .agent import SamplingAgent
 from .params import SamplingParams
 from .points import PointEvent, PointStatus, SamplingPoint, SamplingPoints, measure
 from .sampler import (
@@ -24,7 +26,7 @@ from .sampler import (
 )
 
 __all__ = [
-    "SamplingParams", "PointEvent", "PointStatus", "SamplingPoint", "SamplingPoints", "measure",
+    "SamplingAgent", "SamplingParams", "PointEvent", "PointStatus", "SamplingPoint", "SamplingPoints", "measure",
     "SAMPLERS", "CandidateScore", "Proposal", "RandomSampler", "Sampler", "TwoStageSampler",
     "make_sampler", "random_argmin", "top_k_random_ties", "variance_score",
 ]

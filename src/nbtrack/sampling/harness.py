@@ -26,7 +26,8 @@ import numpy as np
 from ..errors import InputError
 from ..metrics import ON_LEVEL_DECADES, on_level_share
 from .params import SamplingParams
-from .points import PointStatus, SamplingPoints, measure
+from .agent import SamplingAgent
+from .points import PointStatus
 from .sampler import TIE_TOL, Sampler, make_sampler
 
 #: The paper's levels, kg m-3.
@@ -100,46 +101,38 @@ class Flight:
 
 
 def fly(field, sampler: Sampler, level: float, start, seed: int, config: HarnessConfig, start_name: str = "") -> Flight:
-    """Fly one vehicle for ``config.hours`` with ``sampler`` on ``level`` kg m-3 from ``start`` (m)."""
+    """Fly one vehicle for ``config.hours`` with ``sampler`` on ``level`` kg m-3 from ``start`` (m).
+
+    Each step: take the point to fly to (a new one if needed, created now), move straight towards
+    it by at most ``v_max * dt``, then let the bookkeeping see the new position (sampling if the
+    dwell is complete).
+    """
     p = config.params
-    rng = np.random.default_rng(seed)
-    grid = field.grid
-    fmap = p.new_map(grid, 0)
-    points = SamplingPoints(grid, p.t_life, p.n_m)
+    agent = SamplingAgent(p.new_map(field.grid, 0), sampler, level, p, np.random.default_rng(seed))
     n_steps = int(round(config.hours * 3600.0 / config.dt))
     track = np.empty((n_steps + 1, 2))
     x, y = float(start[0]), float(start[1])
     track[0] = (x, y)
-    st, sxy, strue, expired = [], [], [], 0
+    st, sxy, expired, full_ties = [], [], 0, 0
+    two_stage = hasattr(sampler, "select")
     reach = config.v_max * config.dt
-    floor_log10 = p.floor_log10
-    proposals = full_ties = 0
-    select = getattr(sampler, "select", None)  # two-stage samplers expose their candidates
     for k in range(1, n_steps + 1):
-        if points.point is None:
-            if select is None:
-                target = sampler.propose(fmap, (x, y), level, rng)
-            else:
-                prop = select(fmap, (x, y), level, rng)
-                full_ties += _all_tied(prop, level)
-                target = (prop.x, prop.y)
-            proposals += 1
-            points.assign(*target, (k - 1) * config.dt)
-        x, y = _step_towards(x, y, points.point.x, points.point.y, reach)
+        fresh = agent.points.point is None
+        goal = agent.target(x, y, (k - 1) * config.dt)
+        if fresh and two_stage:
+            full_ties += _all_tied(agent.last_proposal, level)
+        x, y = _step_towards(x, y, goal.x, goal.y, reach)
         track[k] = (x, y)
-        t = k * config.dt
-        event = points.update(x, y, t)
+        event = agent.observe(field, x, y, k * config.dt)
         if event.status is PointStatus.PROCESSED:
-            q = event.point
-            fmap.record(t, q.x, q.y, measure(field, q.x, q.y, p.sigma2, p.floor, rng))
-            st.append(t)
-            sxy.append((q.x, q.y))
-            strue.append(max(math.log10(max(float(field.at(q.x, q.y)), p.floor)), floor_log10))
+            st.append(k * config.dt)
+            sxy.append((event.point.x, event.point.y))
         elif event.status is PointStatus.EXPIRED:
             expired += 1
-    return Flight(sampler.name, level, start_name, seed, track, np.asarray(st),
-                  np.asarray(sxy).reshape(-1, 2), np.asarray(strue), expired,
-                  proposals, full_ties if select is not None else None)
+    sxy = np.asarray(sxy).reshape(-1, 2)
+    true = np.log10(np.maximum(np.asarray(field.at(sxy[:, 0], sxy[:, 1]), dtype=float), p.floor))
+    return Flight(sampler.name, level, start_name, seed, track, np.asarray(st), sxy, true, expired,
+                  agent.proposals, full_ties if two_stage else None)
 
 
 def _all_tied(prop, level: float) -> bool:
