@@ -81,6 +81,14 @@ def main() -> None:
             fn()
         print(f"{label}: {1e3 * (time.perf_counter() - t0) / n:.3f} ms")
 
+    dense = params.new_map(grid, 1)
+    for k, (dx, dy) in enumerate(rng.uniform(-185.0, 185.0, size=(300, 2))):
+        dense.record(float(k), float(where[0] + dx), float(where[1] + dy), float(rng.normal(-6.0, 1.0)))
+    n = 300
+    t0 = time.perf_counter()
+    for _ in range(n):
+        paper.propose(dense, where, 1e-6, rng)
+    print(f"paper proposal with 300 samples reaching the action area: {1e3 * (time.perf_counter() - t0) / n:.3f} ms")
     for n in (3, 24):
         print(f"sharing, {n} vehicles in one component: {share_cost(n, grid, params):.1f} us per step")
 

@@ -220,6 +220,9 @@ class ImpactAreaEstimator:
     def __init__(self, kernel: Kernel):
         self.kernel = kernel
         self.reach = kernel.h
+        # factors with a zero column appended: offsets outside the square index it
+        self._u = np.concatenate([kernel.u, np.zeros((kernel.u.shape[0], 1))], axis=1)
+        self._v = np.concatenate([kernel.v, np.zeros((kernel.v.shape[0], 1))], axis=1)
 
     def estimate(self, samples: SampleView, window: Window, sigma2: float, prior_mean: float) -> CellStats:
         """Precision and information sums over the window (eq. 14 square), then mean/variance."""
@@ -227,8 +230,8 @@ class ImpactAreaEstimator:
         if len(samples) == 0:
             zero = np.zeros(window.shape)
             return stats_from_information(window, zero, zero, prior_mean)
-        a, in_y = _factor_rows(k.u, window.iy, samples.iy, k.h)  # (rank, K, rows)
-        b, in_x = _factor_rows(k.v, window.ix, samples.ix, k.h)  # (rank, K, cols)
+        a, in_y = _factor_rows(self._u, window.iy, samples.iy, k.h)  # (rank, K, rows)
+        b, in_x = _factor_rows(self._v, window.ix, samples.ix, k.h)  # (rank, K, cols)
         rank, n = a.shape[0], a.shape[1]
         rows, cols = window.shape
         a2 = a.reshape(rank * n, rows)
@@ -240,9 +243,13 @@ class ImpactAreaEstimator:
         return stats_from_information(window, precision, information, prior_mean)
 
 
-def _factor_rows(factor: np.ndarray, cells: np.ndarray, sample_cells: np.ndarray, h: int):
-    """``factor[r, cell - sample_cell + h]`` for every (r, sample, cell), 0 outside ``+-h``."""
+def _factor_rows(padded: np.ndarray, cells: np.ndarray, sample_cells: np.ndarray, h: int):
+    """``factor[r, cell - sample_cell + h]`` for every (r, sample, cell), 0 outside ``+-h``.
+
+    ``padded`` is the factor ``(rank, 2h + 1)`` with a zero column appended. Returns the values
+    ``(rank, K, n)`` and the mask ``(K, n)`` of cells inside the square.
+    """
     off = cells[None, :] - sample_cells[:, None] + h  # (K, n)
-    inside = (off >= 0) & (off <= 2 * h)
-    vals = factor[:, np.where(inside, off, 0)] * inside[None]
-    return vals, inside
+    outside = (off < 0) | (off > 2 * h)
+    off[outside] = 2 * h + 1
+    return np.take(padded, off, axis=1), ~outside
