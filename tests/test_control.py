@@ -124,8 +124,9 @@ def test_target_pulling_away_keeps_pair_within_d_com():
     assert not any(i.fallback for i in infos)
 
 
-def test_time_limit_falls_back_without_raising():
-    params = MPCParams(time_limit_s=1e-6)
+@pytest.mark.parametrize("formulation", ["paper", "fast"])
+def test_time_limit_falls_back_without_raising(formulation):
+    params = MPCParams(time_limit_s=1e-6, formulation=formulation)
     mpc = DistributedMPC(params)
     st, tg = NEAR_COLLISION
     u, infos = mpc.step(st, tg)
@@ -137,8 +138,9 @@ def test_time_limit_falls_back_without_raising():
     assert np.all(np.hypot(*nxt[:, 2:].T) <= np.hypot(*st[:, 2:].T) + TOL)  # braking
 
 
-def test_impossible_state_falls_back_to_shifted_plan_then_brake():
-    mpc = DistributedMPC(P)
+@pytest.mark.parametrize("formulation", ["paper", "fast"])
+def test_impossible_state_falls_back_to_shifted_plan_then_brake(formulation):
+    mpc = DistributedMPC(MPCParams(formulation=formulation))
     st, tg = TYPICAL
     u_ok, info = mpc.control(0, st, tg)
     assert not info.fallback

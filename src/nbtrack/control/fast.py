@@ -349,6 +349,8 @@ class RelaxedLP:
         _pass(self._h, MILPArrays(**{**m.__dict__, "integrality": np.zeros_like(m.integrality)}),
               m.col_lb, m.col_ub)
         self._bin = np.flatnonzero(m.integrality).astype(np.int32)
+        self._pos = np.full(m.n_cols, -1, dtype=np.int64)
+        self._pos[self._bin] = np.arange(len(self._bin))
         self._x0 = m.x_cols[0].astype(np.int32)
         self._sum_rows = tpl.sum_rows.ravel().astype(np.int32)
         self._coef = [(int(r), int(c)) for r, c in zip(tpl.com_rows.ravel(), tpl.com_cols.ravel())]
@@ -389,9 +391,38 @@ class RelaxedLP:
             return status, float("nan"), None
         return status, float(h.getInfo().objective_function_value), np.array(h.getSolution().col_value)
 
+    def heuristic(self, x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Binary bounds of one integral guess from a relaxed solution ``x``: every possible
+        collision avoided along the direction in which the relaxed plan separates the pair
+        most, every fractional communication binary rounded up (always admissible)."""
+        tpl, pos = self.tpl, self._pos
+        lbh, ubh = lb.copy(), ub.copy()
+        xs = x[tpl.model.milp.x_cols]                           # (N+1, nx)
+        s, c = directions(self.params.n_gamma)
+        free = ub > lb
+        for k, q in zip(*np.nonzero(tpl.col_cols >= 0)):
+            jc = pos[tpl.col_cols[k, q]]
+            cols = pos[tpl.colg_cols[k, q]]
+            if not free[jc] and not np.any(free[cols]):
+                continue
+            i, j = pairs(self.tpl.n)[q]
+            w = xs[k, 4 * i:4 * i + 2] - xs[k, 4 * j:4 * j + 2]
+            proj = np.where(free[cols], w[0] * s + w[1] * c, -np.inf)
+            if free[jc] and np.isfinite(proj.max()):
+                g = int(np.argmax(proj))
+                lbh[cols[free[cols]]] = ubh[cols[free[cols]]] = 1.0
+                lbh[cols[g]] = ubh[cols[g]] = 0.0
+                lbh[jc] = ubh[jc] = 0.0
+        rest = (ubh > lbh)
+        val = np.ceil(x[self._bin] - _INT_TOL).clip(0, 1)
+        lbh[rest] = ubh[rest] = val[rest]
+        return lbh, ubh
+
     def branch_and_bound(self, lb0: np.ndarray, ub0: np.ndarray, deadline: float,
                          max_nodes: int = 400) -> tuple[str, float, np.ndarray | None, int]:
-        """Depth-first LP branch and bound over the free binaries.
+        """Depth-first LP branch and bound over the free binaries, with an incumbent from
+        :meth:`heuristic` after the root; a node is skipped unsolved when its parent's
+        bound cannot beat the incumbent.
 
         Returns (status, objective, x, nodes); status "optimal", "infeasible",
         "node_limit" or "time_limit" (the last two with the incumbent, if any).
@@ -400,11 +431,13 @@ class RelaxedLP:
 
         gap = self.params.mip_rel_gap
         best, best_x, nodes = np.inf, None, 0
-        stack = [(lb0, ub0)]
+        stack = [(-np.inf, lb0, ub0)]
         while stack:
             if nodes >= max_nodes or time.perf_counter() > deadline:
                 return ("node_limit" if nodes >= max_nodes else "time_limit"), best, best_x, nodes
-            lb, ub = stack.pop()
+            bound, lb, ub = stack.pop()
+            if np.isfinite(best) and bound >= best - (1e-9 + gap * abs(best)):
+                continue
             nodes += 1
             status, obj, x = self.run(lb, ub)
             if x is None:
@@ -419,13 +452,17 @@ class RelaxedLP:
             if frac[j] <= _INT_TOL:
                 best, best_x = obj, x
                 continue
+            if nodes == 1:  # root: try the heuristic's guess for an early incumbent
+                nodes += 1
+                hs, hobj, hx = self.run(*self.heuristic(x, lb, ub))
+                if hx is not None and hobj < best:
+                    best, best_x = hobj, hx
             # the child with b = 1 is popped first (direction excluded / condition
             # violated); measured on near-collision steps it needs the fewest nodes
             for val in (0.0, 1.0):
                 clb, cub = lb.copy(), ub.copy()
                 clb[j] = cub[j] = val
-                stack.append((clb, cub))
+                stack.append((obj, clb, cub))
         if best_x is None:
             return "infeasible", float("nan"), None, nodes
         return "optimal", best, best_x, nodes
-
