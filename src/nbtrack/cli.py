@@ -177,12 +177,30 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_animate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("animate", help="animate a finished run's results folder (GIF)")
+    p.add_argument("folder", type=Path, help="results folder written by nbtrack run")
+    p.add_argument("--out", type=Path, help="GIF to write (default: FOLDER/animation.gif)")
+    p.add_argument("--frames", type=int, default=60, help="number of frames (default 60)")
+    p.set_defaults(func=_cmd_animate)
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .errors import InputError
+    from .sim.results import animate_folder
+
+    if args.frames < 2:
+        raise InputError("--frames", args.frames, "an integer >= 2")
+    print(f"animation: {animate_folder(args.folder, args.out, args.frames)}")
+    return 0
+
+
 # --- parser ------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="nbtrack", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_plume, _add_run, _add_scenario, _add_milp_export, _add_ablate,):
+    for add in (_add_plume, _add_run, _add_scenario, _add_animate, _add_milp_export, _add_ablate,):
         add(sub)
     return parser
 

@@ -117,3 +117,53 @@ def timeseries(path: Path, times_s, f1_by_level: dict, step_times_s, min_pair_m,
     fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
+
+
+def animate(path: Path, grid: Grid, true_log10, floor_log10, levels, traj_time_s, traj_xy, traj_target,
+            sample_time_s, sample_vehicle, sample_xy, sample_log10, frames: int = 60, fps: int = 10) -> Path:
+    """A GIF of a run: vehicles, their sampling points and the growing reconstruction over the true contours.
+
+    ``traj_time_s`` (steps,), ``traj_xy`` and ``traj_target`` (steps, n, 2) in m; the samples as
+    columns (time s, vehicle, (k, 2) positions m, measured log10 kg/m^3). The reconstruction of
+    each frame is computed on a grid coarsened to at most 250 x 250 cells.
+    """
+    from matplotlib.animation import PillowWriter
+
+    from .metrics import reconstruct
+
+    step = max(1, int(np.ceil(max(grid.nx, grid.ny) / 250)))
+    coarse = Grid(grid.x0, grid.y0, grid.dx * step, grid.nx // step, grid.ny // step)
+    n = traj_xy.shape[1]
+    fig, ax = plt.subplots(figsize=(6.4, 5.6), constrained_layout=True)
+    lv = np.log10(np.asarray(levels, dtype=float))
+    blank = np.full(coarse.shape, floor_log10)
+    im = ax.imshow(np.ma.masked_less_equal(blank, floor_log10), origin="lower", cmap="YlOrRd",
+                   extent=[_km(e) for e in coarse.extent], vmin=float(lv.min() - 2), vmax=float(lv.max() + 1))
+    draw_true_contours(ax, grid, true_log10, levels)
+    dots = [ax.plot([], [], "o", ms=1.5, color=colour_of(v), alpha=0.6)[0] for v in range(n)]
+    uavs = [ax.plot([], [], "^", ms=7, color=colour_of(v), mec="k", label=f"UAV {v + 1}")[0] for v in range(n)]
+    goals = [ax.plot([], [], "x", ms=6, color=colour_of(v))[0] for v in range(n)]
+    ax.set_xlim(_km(grid.xmin), _km(grid.xmax))
+    ax.set_ylim(_km(grid.ymin), _km(grid.ymax))
+    ax.set_xlabel("x [km]")
+    ax.set_ylabel("y [km]")
+    ax.legend(loc="upper left", fontsize=7)
+    _colourbar(fig, ax, im)
+    title = ax.set_title("")
+    ks = np.unique(np.linspace(0, len(traj_time_s) - 1, frames).astype(int))
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, str(path), dpi=80):
+        for k in ks:
+            t = traj_time_s[k]
+            seen = sample_time_s <= t
+            rec = reconstruct(sample_xy[seen, 0], sample_xy[seen, 1], sample_log10[seen], coarse, floor_log10)
+            im.set_data(np.ma.masked_less_equal(rec, floor_log10))
+            for v in range(n):
+                mine = seen & (sample_vehicle == v)
+                dots[v].set_data(_km(sample_xy[mine, 0]), _km(sample_xy[mine, 1]))
+                uavs[v].set_data([_km(traj_xy[k, v, 0])], [_km(traj_xy[k, v, 1])])
+                goals[v].set_data([_km(traj_target[k, v, 0])], [_km(traj_target[k, v, 1])])
+            title.set_text(f"t = {t / 3600:.2f} h, {int(seen.sum())} samples")
+            writer.grab_frame()
+    plt.close(fig)
+    return path

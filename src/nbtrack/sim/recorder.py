@@ -95,7 +95,8 @@ def write_reconstruction(path: Path, grid: Grid, rec_log10: np.ndarray, true_log
         coords=coords,
         attrs={"Conventions": "CF-1.8", "source": "nbtrack"},
     )
-    ds.to_netcdf(path)
+    packed = {"dtype": "float32", "zlib": True, "complevel": 4}
+    ds.to_netcdf(path, encoding={"reconstruction": packed, "concentration": packed})
 
 
 def write_metrics(path: Path, metrics: dict) -> None:

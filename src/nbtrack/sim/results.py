@@ -137,3 +137,30 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray) -
     plots.timeseries(figs / "metrics_over_time.png", times, f1, steps,
                      rec.min_pair_between_steps[: rec.done], rec.max_pair[: rec.done], scn.control.d_col,
                      scn.control.d_com)
+
+
+def animate_folder(folder: Path, out: Path | None = None, frames: int = 60) -> Path:
+    """Animate a results folder (``nbtrack animate DIR``): writes ``animation.gif`` in it by default."""
+    import xarray as xr
+
+    from ..errors import InputError
+    from ..grid import Grid
+    from ..scenario import load
+
+    folder = Path(folder)
+    for name in ("config.toml", "samples.csv", "trajectories.csv", "reconstruction.nc"):
+        if not (folder / name).is_file():
+            raise InputError("results folder", str(folder), f"a folder written by nbtrack run (no {name})")
+    scn = load(folder / "config.toml")
+    with xr.open_dataset(folder / "reconstruction.nc") as ds:
+        x, y = ds["x"].values, ds["y"].values
+        truth = np.log10(np.maximum(ds["concentration"].values, scn.sampling.floor))
+    grid = Grid(float(x[0]), float(y[0]), float(x[1] - x[0]), len(x), len(y))
+    traj = np.loadtxt(folder / "trajectories.csv", delimiter=",", skiprows=1, ndmin=2)
+    n = len(scn.vehicles)
+    traj = traj.reshape(-1, n, traj.shape[1])
+    smp = np.loadtxt(folder / "samples.csv", delimiter=",", skiprows=1, ndmin=2).reshape(-1, 7)
+    out = Path(out) if out is not None else folder / "animation.gif"
+    return plots.animate(out, grid, truth, np.log10(scn.sampling.floor), scn.levels, traj[:, 0, 0],
+                         traj[:, :, 2:4], traj[:, :, 8:10], smp[:, 0], smp[:, 1].astype(int), smp[:, 2:4],
+                         np.log10(smp[:, 4]), frames=frames)
