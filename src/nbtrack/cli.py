@@ -162,6 +162,10 @@ def _add_ablate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hours", type=float, default=2.0, help="flight time per run, h (default 2)")
     p.add_argument("--seeds", type=int, default=5, help="runs per start, level and sampler (default 5)")
     p.add_argument("--samplers", default="paper,random", help="comma-separated sampler names (default paper,random)")
+    p.add_argument("--levels", default="1e-7,1e-6,1e-5", help="comma-separated levels, kg m-3 (default the paper's)")
+    p.add_argument("--field", type=Path, help="a NetCDF/GeoTIFF field to fly in instead of the default plume")
+    p.add_argument("--outside", type=float, nargs=2, metavar=("X", "Y"),
+                   help="the start outside the plume, m (default: the default plume's first start)")
     p.add_argument("--out", type=Path, default=Path("ablate"), help="folder for CSV, markdown and track pictures")
     p.set_defaults(func=_cmd_ablate)
 
@@ -169,9 +173,20 @@ def _add_ablate(sub: argparse._SubParsersAction) -> None:
 def _cmd_ablate(args: argparse.Namespace) -> int:
     from .sampling.harness import HarnessConfig, ablate, markdown_table
 
+    from .errors import InputError
+
     names = tuple(n.strip() for n in args.samplers.split(",") if n.strip())
-    config = HarnessConfig(hours=args.hours, seeds=args.seeds, samplers=names)
-    _, rows, wall = ablate(None, config, args.out)
+    try:
+        levels = tuple(float(v) for v in args.levels.split(",") if v.strip())
+    except ValueError:
+        raise InputError("--levels", args.levels, "comma-separated concentrations in kg m-3") from None
+    config = HarnessConfig(hours=args.hours, seeds=args.seeds, samplers=names, levels=levels)
+    field = None
+    if args.field is not None:
+        from .plume import read_field
+
+        field = read_field(args.field)
+    _, rows, wall = ablate(field, config, args.out, outside=args.outside)
     print(markdown_table(rows), end="")
     print(f"{len(rows) * config.seeds} flights in {wall:.1f} s; report in {args.out}/")
     return 0

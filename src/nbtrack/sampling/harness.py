@@ -59,6 +59,8 @@ class HarnessConfig:
             raise InputError("samplers", self.samplers, "at least one sampler name")
         for name in self.samplers:
             make_sampler(name, self.params)  # validates the name
+        if not self.levels or not all(math.isfinite(v) and v > 0 for v in self.levels):
+            raise InputError("levels", self.levels, "one or more concentrations > 0 kg m-3")
         if not (self.v_max > 0 and self.dt > 0):
             raise InputError("v_max, dt", (self.v_max, self.dt), "> 0")
 
@@ -155,8 +157,8 @@ def default_starts(field, outside=None, level: float = 1e-7, min_from_max: float
 
     ``outside`` defaults to the first default start of :mod:`nbtrack.plume` (zero concentration).
     The inside start is the cell centre nearest to ``outside`` whose true log10 concentration is
-    within 0.1 above ``log10(level)`` and which is at least ``min_from_max`` m from the field's
-    maximum (so it is not beside the source, where every level is close).
+    within 0.1 above ``log10(level)`` and, where the field has such cells, at least ``min_from_max`` m
+    from the field's maximum (so it is not beside the source, where every level is close).
     """
     if outside is None:
         from ..plume import DEFAULT_START
@@ -167,9 +169,13 @@ def default_starts(field, outside=None, level: float = 1e-7, min_from_max: float
     gx, gy = np.meshgrid(field.grid.x, field.grid.y)
     my, mx = np.unravel_index(np.argmax(lv), lv.shape)
     far = np.hypot(gx - field.grid.x[mx], gy - field.grid.y[my]) >= min_from_max
-    band = (lv >= l10) & (lv <= l10 + 0.1) & far
+    if not bool(field.grid.contains(outside[0], outside[1])) or float(field.at(outside[0], outside[1])) >= level:
+        raise InputError("outside start", tuple(outside), f"a point in the work area below {level:g} kg m-3")
+    band = (lv >= l10) & (lv <= l10 + 0.1)
     if not band.any():
-        raise InputError("field", field, f"a field with a region just above {level} kg m-3")
+        raise InputError("field", field.description or "field", f"a field with a region just above {level:g} kg m-3")
+    if (band & far).any():  # away from the source if the field allows
+        band &= far
     d = np.where(band, np.hypot(gx - outside[0], gy - outside[1]), np.inf)
     iy, ix = np.unravel_index(np.argmin(d), d.shape)
     return {"outside": (float(outside[0]), float(outside[1])),
@@ -306,8 +312,11 @@ def plot_tracks(flights: Sequence[Flight], field, path: Path, levels: Sequence[f
     return Path(path)
 
 
-def ablate(field=None, config: HarnessConfig = HarnessConfig(), out_dir: Path | None = None, progress=None):
+def ablate(field=None, config: HarnessConfig = HarnessConfig(), out_dir: Path | None = None, progress=None,
+           outside=None):
     """Run the harness on ``field`` (default plume if ``None``); write the report if ``out_dir``.
+
+    ``outside`` is the start outside the plume, m (see :func:`default_starts`).
 
     Returns ``(flights, summary rows, wall seconds)``.
     """
@@ -316,7 +325,8 @@ def ablate(field=None, config: HarnessConfig = HarnessConfig(), out_dir: Path | 
 
         field = default_plume()
     t0 = time.perf_counter()
-    flights = run_ablation(field, config, progress=progress)
+    starts = default_starts(field, outside, level=min(config.levels))
+    flights = run_ablation(field, config, starts, progress=progress)
     wall = time.perf_counter() - t0
     if out_dir is not None:
         write_report(flights, field, out_dir, config, wall)
