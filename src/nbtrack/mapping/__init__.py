@@ -9,6 +9,8 @@
 """
 
 from .estimate import (
+    PAPER_D_IMP_M,
+    PAPER_R_I,
     WEIGHTINGS,
     CellStats,
     Estimator,
@@ -27,7 +29,7 @@ from .map import ID_BITS, ProbabilisticMap, Sample, sample_id
 from .sharing import COMM_RANGE_M, Exchange, comm_components
 
 __all__ = [
-    "WEIGHTINGS", "CellStats", "Estimator", "ImpactAreaEstimator", "Kernel", "SampleView", "Window",
+    "PAPER_D_IMP_M", "PAPER_R_I", "WEIGHTINGS", "CellStats", "Estimator", "ImpactAreaEstimator", "Kernel", "SampleView", "Window",
     "decay_kernel", "gaussian_kernel", "half_width_cells", "literal_kernel", "make_kernel",
     "stats_from_information", "ID_BITS", "ProbabilisticMap", "Sample", "sample_id",
     "COMM_RANGE_M", "Exchange", "comm_components",

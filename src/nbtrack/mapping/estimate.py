@@ -31,6 +31,11 @@ from ..errors import InputError
 from ..grid import Grid
 
 
+#: The paper's impact range d_imp, m, and correlation r_I (IV-D).
+PAPER_D_IMP_M = 90.0
+PAPER_R_I = 0.1
+
+
 # --- windows of cells ----------------------------------------------------------------
 @dataclass(frozen=True)
 class Window:

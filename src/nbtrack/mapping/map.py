@@ -18,7 +18,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..grid import Grid
-from .estimate import CellStats, Estimator, ImpactAreaEstimator, SampleView, Window, cell_index, literal_kernel
+from .estimate import (PAPER_D_IMP_M, PAPER_R_I, CellStats, Estimator, ImpactAreaEstimator, SampleView, Window,
+                       cell_index, half_width_cells, literal_kernel)
 
 #: Bits of a sample id below the vehicle number: id = vehicle * 2**ID_BITS + own sequence number.
 ID_BITS = 40
@@ -81,7 +82,7 @@ class ProbabilisticMap:
         self.floor = float(floor)
         self.prior_mean = math.log10(floor)
         self.estimator = estimator if estimator is not None else ImpactAreaEstimator(
-            literal_kernel(round(90.0 / grid.dx), 0.1))
+            literal_kernel(half_width_cells(PAPER_D_IMP_M, grid.dx), PAPER_R_I))
         self._bucket = int(bucket_cells)
         self._rows = np.empty(16, dtype=ROW_DTYPE)
         self._n = 0
