@@ -7,7 +7,7 @@ import pytest
 
 from nbtrack.errors import InputError
 from nbtrack.grid import Grid
-from nbtrack.mapping import ImpactAreaEstimator, ProbabilisticMap, Window, literal_kernel
+from nbtrack.mapping import ImpactAreaEstimator, ProbabilisticMap, literal_kernel
 from nbtrack.plume import Field
 from nbtrack.sampling import (
     PointStatus,
