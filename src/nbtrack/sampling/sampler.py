@@ -190,6 +190,8 @@ def _random(params: SamplingParams) -> Sampler:
     return RandomSampler(params, "random")
 
 
+from .baselines import BASELINES  # noqa: E402 -- after the classes the baselines build on
+
 #: Named strategies: name -> factory(params). ``paper`` uses ``params.weighting`` (literal by
 #: default); ``paper-decay`` and ``paper-gaussian`` are the other readings of SPEC decision 3.
 SAMPLERS: MappingProxyType[str, Callable[[SamplingParams], Sampler]] = MappingProxyType(
@@ -198,6 +200,7 @@ SAMPLERS: MappingProxyType[str, Callable[[SamplingParams], Sampler]] = MappingPr
         "paper-decay": lambda p: _paper(p, "decay", "paper-decay"),
         "paper-gaussian": lambda p: _paper(p, "gaussian", "paper-gaussian"),
         "random": _random,
+        **BASELINES,  # straddle, lawnmower, follower (sampling/baselines.py)
     }
 )
 

@@ -30,6 +30,7 @@ from ..errors import InputError
 from ..mapping import Exchange
 from ..plume import Field, default_plume, read_field
 from ..sampling import PointStatus, SamplingParams, SamplingPoints, make_sampler, measure
+from ..sampling.baselines import TeamContext, bind_team
 from ..scenario import Scenario, paper_scenario
 from .recorder import Recorder
 from .results import Result, evaluate, write_folder
@@ -79,6 +80,12 @@ def sampling_params(scn: Scenario) -> SamplingParams:
     )
 
 
+def team_context(scn: Scenario, fld: Field, vehicle: int) -> TeamContext:
+    """What a team-aware sampler (the lawnmower) is told: its index, team size, area, T_sim, limits."""
+    c = scn.control
+    return TeamContext(vehicle, len(scn.vehicles), fld.grid, scn.duration, c.d_com, c.v_max, c.a_max)
+
+
 class Mission:
     """The state of a running mission; :meth:`step` advances it by one T_s."""
 
@@ -98,7 +105,8 @@ class Mission:
         self.sampling = sp
         self.maps = [sp.new_map(fld.grid, v) for v in range(n)]
         self.exchange = Exchange(self.maps)
-        self.samplers = [make_sampler(v.strategy or scn.sampling.strategy, sp) for v in scn.vehicles]
+        self.samplers = [bind_team(make_sampler(v.strategy or scn.sampling.strategy, sp), team_context(scn, fld, i))
+                         for i, v in enumerate(scn.vehicles)]
         self.points = [SamplingPoints(fld.grid, sp.t_life, sp.n_m) for _ in range(n)]
         self.mpc = DistributedMPC(mpc_params(scn, fld))
         self.record = Recorder(n, scn.steps)
