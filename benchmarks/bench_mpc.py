@@ -1,13 +1,15 @@
 """Per-solve time of one controller step (issue 5; paper vs fast, issue 7).
 
     python benchmarks/bench_mpc.py [--states 20] [--formulations paper fast] [--seed 0]
+                                   [--closed-loop STEPS]
 
 For each kind of step (typical tracking, near-collision, connectivity limit; 3 vehicles,
 n_gamma = 8, N = 5) it solves the same seeded random states with each formulation, in one
 process, one vehicle controller per formulation (persistent models, as in the closed loop,
 warmed up once on other states),
 and prints median / p95 / max of the step time (model update + solve + decode) in ms, the
-binaries left and, with two formulations, the per-state ratio of the medians.
+binaries left and, with two formulations, the ratios. ``--closed-loop`` first flies an
+orbit scenario (crossing orbits and a wide one) and times both on the recorded steps.
 """
 
 from __future__ import annotations
@@ -33,18 +35,77 @@ def _stats(ms: list[float]) -> str:
     return f"{np.median(a):8.2f} {np.percentile(a, 95):8.2f} {a.max():8.2f}"
 
 
+def _orbit_targets(t: int) -> np.ndarray:
+    """Targets (3, 2) at step t: two crossing 600 m orbits in opposite senses (the vehicles
+    meet near the centre: near-collision steps) and one 2400 m orbit (far from the others:
+    connectivity-limit steps); each target moves at about 5 m/s."""
+    a, b = 5.0 / 600.0 * (t - 150), 5.0 / 2400.0 * t  # the two small orbits meet at t = 150
+    return np.array([[4400 + 600 * np.cos(a), 5000 + 600 * np.sin(a)],
+                     [5600 - 600 * np.cos(a), 5000 + 600 * np.sin(a)],
+                     [5000 + 2400 * np.cos(b + 2.0), 5000 + 2400 * np.sin(b + 2.0)]])
+
+
+def closed_loop(steps: int, params: MPCParams, formulations: list[str]) -> None:
+    """Fly the orbit scenario with the first formulation, record every vehicle's
+    subsystem per step, then time each formulation on the recorded steps in order."""
+    from nbtrack.control import (DistributedMPC, double_integrator_step, polygonal_norm,
+                                 select_subsystem)
+
+    fly = MPCParams(**{**params.__dict__, "formulation": formulations[0]})
+    mpc = DistributedMPC(fly)
+    st = np.array([[3800.0, 5000, 0, 0], [6200, 5000, 0, 0], [5000, 7400, 0, 0]])
+    record = []
+    coupled, dmin, dmax = 0, np.inf, 0.0
+    for t in range(steps):
+        tg = _orbit_targets(t)
+        for v in range(3):
+            order = np.sort(select_subsystem(v, st[:, :2], fly.comm_range, fly.n_max))
+            record.append((v, st[order], tg[order], int(np.searchsorted(order, v))))
+        u, infos = mpc.step(st, tg)
+        coupled += sum(i.n_binaries > 0 for i in infos)
+        st = double_integrator_step(st, u, fly.T_s)
+        d = [polygonal_norm(st[i, :2] - st[j, :2], fly.n_gamma) for i, j in ((0, 1), (0, 2), (1, 2))]
+        dmin, dmax = min(dmin, min(d)), max(dmax, max(d))
+    print(f"closed loop, orbit scenario, {steps} steps x 3 vehicles, flown with "
+          f"{formulations[0]}: polygonal pair distance {dmin:.1f}..{dmax:.1f} m, "
+          f"{coupled / (3 * steps):.0%} of vehicle-steps with free binaries; "
+          f"ms per step (median p95 p99 max mean)")
+    times = {}
+    for form in formulations:
+        prm = MPCParams(**{**params.__dict__, "formulation": form})
+        ctrls = {v: _controller(prm) for v in range(3)}
+        times[form] = []
+        for v, sst, stg, own in record:
+            t0 = time.perf_counter()
+            ctrls[v].control(sst, stg, own)
+            times[form].append(1e3 * (time.perf_counter() - t0))
+        a = np.asarray(times[form])
+        print(f"{'closed loop':15s} {form:6s} {np.median(a):8.2f} {np.percentile(a, 95):8.2f} "
+              f"{np.percentile(a, 99):8.2f} {a.max():8.2f} {a.mean():8.2f}")
+    if {"paper", "fast"} <= set(times):
+        a, b = np.asarray(times["paper"]), np.asarray(times["fast"])
+        print(f"{'closed loop':15s} ratio  {np.median(a) / np.median(b):8.1f}x median, "
+              f"{np.percentile(a, 99) / np.percentile(b, 99):.1f}x p99, "
+              f"{a.mean() / b.mean():.1f}x mean (total time)  (paper / fast)")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=20, help="random states per kind")
     ap.add_argument("--formulations", nargs="+", default=["paper", "fast"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-gamma", type=int, default=8)
+    ap.add_argument("--closed-loop", type=int, default=0, metavar="STEPS",
+                    help="also time a closed loop of STEPS steps (orbit scenario)")
     args = ap.parse_args(argv)
     base = MPCParams(n_gamma=args.n_gamma, time_limit_s=10.0)
+    if args.closed_loop:
+        fl = list(reversed(args.formulations)) if len(args.formulations) == 2 else args.formulations
+        closed_loop(args.closed_loop, base, fl)
     print(f"3 vehicles, n_gamma = {base.n_gamma}, N = {base.N}, {args.states} states per kind, "
           f"HiGHS single-threaded; ms per step (median p95 max)")
     print(f"{'kind':15s} {'form':6s} {'median':>8s} {'p95':>8s} {'max':>8s}  binaries  status")
-    for kind in KINDS:
+    for kind in KINDS if args.states > 0 else ():
         rng = np.random.default_rng([args.seed, KINDS.index(kind)])
         states = [random_situation(kind, rng, base) for _ in range(args.states)]
         times: dict[str, list[float]] = {}
@@ -62,11 +123,11 @@ def main(argv: list[str] | None = None) -> int:
                 bad += info.status != "optimal"
             print(f"{kind:15s} {form:6s} {_stats(times[form])}  {np.median(nbin):8.0f}  "
                   f"{'all optimal' if not bad else f'{bad} not optimal'}")
-        if len(args.formulations) == 2:
-            a, b = (np.asarray(times[f]) for f in args.formulations)
+        if {"paper", "fast"} <= set(times):
+            a, b = np.asarray(times["paper"]), np.asarray(times["fast"])
             print(f"{kind:15s} ratio  {np.median(a) / np.median(b):8.1f}x median, "
                   f"{np.percentile(a, 95) / np.percentile(b, 95):.1f}x p95, "
-                  f"{a.max() / b.max():.1f}x max ({args.formulations[0]} / {args.formulations[1]})")
+                  f"{a.max() / b.max():.1f}x max (paper / fast)")
     return 0
 
 

@@ -143,6 +143,11 @@ class DistributedMPC:
         self.models = {n: build_tracking_model(n, self.params)
                        for n in range(1, self.params.n_max + 1)}
         self._shared: dict = {}  # immutable per-size data shared by the controllers
+        if self.params.formulation == "fast":  # build the fast templates at start-up too
+            from .fast import FastTemplate
+
+            self._shared["fast_templates"] = {n: FastTemplate(n, self.params)
+                                              for n in range(2, self.params.n_max + 1)}
         self._controllers: dict[int, VehicleController] = {}
 
     def controller(self, v: int) -> VehicleController:
