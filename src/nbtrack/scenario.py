@@ -17,16 +17,25 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import InputError
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
+
+
+def _known_strategy(name: str | None) -> str | None:
+    """``name`` if it is a registered sampling strategy (or None), else an error naming the choices."""
+    from .sampling.sampler import SAMPLERS
+
+    if name is not None and name not in SAMPLERS:
+        raise ValueError(f"one of {sorted(SAMPLERS)}")
+    return name
 
 
 class Vehicle(_Section):
@@ -35,6 +44,8 @@ class Vehicle(_Section):
     start: tuple[float, float] = Field(description="start position (x, y), m")
     level: float = Field(gt=0, description="assigned concentration level l_c, kg/m^3")
     strategy: str | None = Field(default=None, description="sampling strategy; None: the scenario's")
+
+    _strategy = field_validator("strategy")(_known_strategy)
 
 
 class Sampling(_Section):
@@ -49,6 +60,15 @@ class Sampling(_Section):
     noise_variance: float = Field(default=1e-4, ge=0, description="sigma^2 of the measurement noise, (log10 units)^2")
     dwell: float = Field(default=1.0, gt=0, description="N_m, time to process a sample, s")
     floor: float = Field(default=1e-12, gt=0, description="concentration floor before the log, kg/m^3")
+
+    _strategy = field_validator("strategy")(_known_strategy)
+
+    @model_validator(mode="after")
+    def _dwell_fits(self) -> "Sampling":
+        if self.dwell >= self.lifetime:
+            raise InputError("sampling.dwell", self.dwell,
+                             f"< sampling.lifetime = {self.lifetime} s (a point must be processable before it expires)")
+        return self
 
 
 class Control(_Section):
@@ -78,17 +98,51 @@ class Control(_Section):
 class Output(_Section):
     """What the run records besides the always-written results."""
 
-    snapshot_hours: tuple[float, ...] = Field(
+    snapshot_hours: tuple[Annotated[float, Field(ge=0)], ...] = Field(
         default=(1.5, 4.0), description="times of the Fig. 3(a)-(b) snapshots, h (the end is always drawn)"
     )
     metrics_interval: float = Field(default=900.0, gt=0, description="time between metric evaluations, s")
     progress: bool = Field(default=True, description="show a progress bar")
+    checkpoint_minutes: float | None = Field(
+        default=None, gt=0, description="write a checkpoint every this many simulated minutes (None: never)")
+
+
+class VehicleLoss(_Section):
+    """A vehicle that stops for good at time ``at``: no flying, sampling or communicating after it."""
+
+    vehicle: int = Field(ge=0, description="index of the lost vehicle in ``vehicles``")
+    at: float = Field(ge=0, description="time of the loss, s (effective from the first step at or after it)")
+    reassign: bool = Field(default=False, description="its level is taken over by the nearest vehicle")
+
+
+class Outage(_Section):
+    """A communication outage over ``[start, end)`` s for ``vehicles`` (empty: the whole team)."""
+
+    start: float = Field(ge=0, description="first second of the outage, s")
+    end: float = Field(gt=0, description="end of the outage (exclusive), s")
+    vehicles: tuple[Annotated[int, Field(ge=0)], ...] = Field(
+        default=(), description="vehicles whose links are down; empty: every link")
+
+
+class Faults(_Section):
+    """Faults injected into a run (issue 9); the defaults inject none."""
+
+    vehicle_loss: tuple[VehicleLoss, ...] = Field(default=(), description="vehicles lost during the run")
+    message_drop: float = Field(default=0.0, ge=0, lt=1, description=(
+        "probability that a link's sample exchange is lost in a step (each link and step independently)"))
+    outages: tuple[Outage, ...] = Field(default=(), description="intervals without communication")
+
+    @property
+    def comm(self) -> bool:
+        """True when communication faults (drops or outages) are configured."""
+        return self.message_drop > 0 or bool(self.outages)
 
 
 class Scenario(_Section):
     """A whole mission."""
 
-    name: str = "paper"
+    name: str = Field(default="paper", pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
+                      description="run name (used in folder names): letters, digits, '.', '_', '-'")
     seed: int = Field(default=1, ge=0, description="seed of every random choice")
     duration: float = Field(default=6.5 * 3600, gt=0, description="T_sim, s")
     plume: str = Field(default="default", description='"default" or a NetCDF/GeoTIFF file')
@@ -97,6 +151,7 @@ class Scenario(_Section):
     sampling: Sampling = Sampling()
     control: Control = Control()
     output: Output = Output()
+    faults: Faults = Faults()
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
@@ -104,7 +159,42 @@ class Scenario(_Section):
             raise InputError("control.d_com", self.control.d_com, f"<= comm_range = {self.comm_range} m")
         if self.duration < self.control.sample_time:
             raise InputError("duration", self.duration, f">= control.sample_time = {self.control.sample_time} s")
+        if self.output.metrics_interval < self.control.sample_time:
+            raise InputError("output.metrics_interval", self.output.metrics_interval,
+                             f">= control.sample_time = {self.control.sample_time} s")
+        self._check_vehicles()
+        self._check_faults()
         return self
+
+    def _check_vehicles(self) -> None:
+        """Levels above the floor; starts at least d_col apart (the MPC cannot separate them otherwise)."""
+        for i, v in enumerate(self.vehicles):
+            if v.level <= self.sampling.floor:
+                raise InputError(f"vehicles[{i}].level", v.level, f"> sampling.floor = {self.sampling.floor:g} kg/m^3")
+        for i, a in enumerate(self.vehicles):
+            for j in range(i):
+                d = math.dist(a.start, self.vehicles[j].start)
+                if d < self.control.d_col:
+                    raise InputError(f"vehicles[{i}].start", list(a.start),
+                                     f"a start at least control.d_col = {self.control.d_col} m from "
+                                     f"vehicles[{j}].start (it is {d:.3g} m)")
+
+    def _check_faults(self) -> None:
+        """Fault entries name existing vehicles, each vehicle is lost at most once."""
+        n = len(self.vehicles)
+        lost = set()
+        for i, loss in enumerate(self.faults.vehicle_loss):
+            if loss.vehicle >= n:
+                raise InputError(f"faults.vehicle_loss[{i}].vehicle", loss.vehicle, f"a vehicle index 0..{n - 1}")
+            if loss.vehicle in lost:
+                raise InputError(f"faults.vehicle_loss[{i}].vehicle", loss.vehicle, "a vehicle not already lost")
+            lost.add(loss.vehicle)
+        for i, out in enumerate(self.faults.outages):
+            if out.end <= out.start:
+                raise InputError(f"faults.outages[{i}].end", out.end, f"> faults.outages[{i}].start = {out.start} s")
+            bad = [v for v in out.vehicles if v >= n]
+            if bad:
+                raise InputError(f"faults.outages[{i}].vehicles", list(out.vehicles), f"vehicle indices 0..{n - 1}")
 
     @property
     def levels(self) -> tuple[float, ...]:
@@ -115,6 +205,14 @@ class Scenario(_Section):
     def steps(self) -> int:
         """Number of time steps of the run."""
         return int(math.floor(self.duration / self.control.sample_time + 1e-9))
+
+    @property
+    def checkpoint_steps(self) -> int | None:
+        """Steps between checkpoints (at least 1), or None without checkpoints."""
+        m = self.output.checkpoint_minutes
+        if m is None:
+            return None
+        return max(1, int(round(m * 60.0 / self.control.sample_time)))
 
     def replace(self, **changes) -> "Scenario":
         """A validated copy with top-level fields changed (nested: pass whole sections or dicts)."""
