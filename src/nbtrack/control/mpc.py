@@ -124,6 +124,20 @@ class VehicleController:
         return u, SolveInfo(res.status, float("nan"), time.perf_counter() - t0, True, reason,
                             n, form.n_binaries, vehicles, res.nodes)
 
+    def state_dict(self) -> dict:
+        """Memory carried between steps: ``plan`` (N, 2) m/s^2 or None, ``age`` in steps (checkpoints)."""
+        return {"plan": None if self._plan is None else self._plan.copy(), "age": int(self._age)}
+
+    def load_state(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        plan = state["plan"]
+        self._plan = None if plan is None else np.asarray(plan, dtype=float).reshape(-1, 2).copy()
+        self._age = int(state["age"])
+
+    def reset_solvers(self) -> None:
+        """Forget the solvers' warm starts (rebuilt cold on next use); the plan is kept."""
+        self._forms.clear()
+
     def _fallback(self, vel: np.ndarray, status: str) -> tuple[np.ndarray, str]:
         """The shifted previous plan if admissible, else braking."""
         self._age += 1

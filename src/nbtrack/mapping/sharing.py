@@ -77,6 +77,19 @@ class Exchange:
         n = len(self.maps)
         self._seen = np.zeros((n, n), dtype=np.int64)  # rows of map j that map i holds
 
+    @property
+    def seen(self) -> np.ndarray:
+        """A copy of the progress matrix: ``seen[i, j]`` rows of map ``j`` that map ``i`` holds."""
+        return self._seen.copy()
+
+    def load_seen(self, seen) -> None:
+        """Restore the progress matrix (checkpoints); shape (n, n) of non-negative integers."""
+        s = np.asarray(seen)
+        n = len(self.maps)
+        if s.shape != (n, n) or not np.issubdtype(s.dtype, np.integer) or (s < 0).any():
+            raise InputError("exchange.seen", s.shape, f"an ({n}, {n}) array of row counts >= 0")
+        self._seen = s.astype(np.int64).copy()
+
     def share(self, positions, comm_range: float = COMM_RANGE_M) -> list[list[int]]:
         """Share within the components of the range graph of ``positions``; returns the components."""
         if np.shape(positions) != (len(self.maps), 2):

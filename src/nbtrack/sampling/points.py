@@ -92,6 +92,18 @@ class SamplingPoints:
         self._arrived = None
         return self.point
 
+    def state_dict(self) -> dict:
+        """The bookkeeping as plain values (checkpoints): the point's fields or None, the arrival time, s."""
+        p = self.point
+        point = None if p is None else [p.x, p.y, p.iy, p.ix, p.created]
+        return {"point": point, "arrived": self._arrived}
+
+    def load_state(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        p = state["point"]
+        self.point = None if p is None else SamplingPoint(float(p[0]), float(p[1]), int(p[2]), int(p[3]), float(p[4]))
+        self._arrived = None if state["arrived"] is None else float(state["arrived"])
+
     def inside(self, x: float, y: float) -> bool:
         """True if ``(x, y)`` m lies in the current point's cell."""
         p = self.point
