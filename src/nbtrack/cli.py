@@ -210,12 +210,57 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- nbtrack sweep / report ----------------------------------------------------------
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help="run a campaign (scenarios x strategies x seeds x values) on Dask")
+    p.add_argument("sweep", type=Path, help="SWEEP.toml (see examples/sweep_small.toml)")
+    p.add_argument("--out", type=Path, help="campaign folder (default: campaigns/NAME)")
+    p.add_argument("--workers", type=int, default=2, help="local Dask worker processes (default 2)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://HOST:8786")
+    p.add_argument("--dry-run", action="store_true", help="validate and list the runs, run nothing")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from . import campaign
+
+    spec = campaign.load_sweep(args.sweep)
+    out = args.out or Path("campaigns") / spec.name
+    runs = campaign.plan(spec, out, args.sweep.parent, str(args.sweep))
+    if args.dry_run:
+        print("\n".join(r.run_id for r in runs))
+        print(f"{len(runs)} runs into {out}/runs/")
+        return 0
+    table = campaign.sweep(runs, out, workers=args.workers, scheduler=args.scheduler)
+    print(f"table: {table}")
+    return 0
+
+
+def _add_report(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="summarise a campaign table: mean ± 95 % CI, box plots, F1 over time")
+    p.add_argument("table", type=Path, help="results.csv written by nbtrack sweep")
+    p.add_argument("--out", type=Path, help="folder for summary.md and plots (default: the table's)")
+    p.add_argument("--no-plots", action="store_true", help="print the summary only")
+    p.set_defaults(func=_cmd_report)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import report
+
+    text, written = report(args.table, args.out, plots=not args.no_plots)
+    print(text, end="")
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
 # --- parser ------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="nbtrack", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_plume, _add_run, _add_scenario, _add_animate, _add_milp_export, _add_ablate,):
+    for add in (_add_plume, _add_run, _add_scenario, _add_animate, _add_milp_export, _add_ablate, _add_sweep,
+                _add_report):
         add(sub)
     return parser
 
