@@ -227,3 +227,15 @@ def test_milp_export_bad_state_is_input_error(tmp_path, capsys):
     state.write_text(json.dumps({"vehicles": [{"x": 1, "y": 2}]}))
     assert main(["milp-export", str(state), "--out", str(tmp_path / "s.mps")]) == 2
     assert "vehicles[0]" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("formulation", ["paper", "fast"])
+def test_d_com_inner_keeps_euclidean_distance(formulation):
+    params = MPCParams(d_com_inner=True, formulation=formulation)
+    e = np.array([np.sin(np.pi / 8), np.cos(np.pi / 8)])  # towards a vertex of the polygon
+    st = np.array([[5000., 5000, 0, 0], [*(5000 + 2600 * e), 0, 0]])
+    tg = np.array([[5000., 5000], 5000 + 4500 * e])  # pulled away
+    traj, infos = _closed_loop(st, tg, 40, params)
+    d = np.hypot(*(traj[:, 1, :2] - traj[:, 0, :2]).T)
+    assert d.max() <= params.d_com + 1e-5 and d.max() > params.d_com - 50.0
+    assert not any(i.fallback for i in infos)

@@ -113,7 +113,7 @@ def prune(states: np.ndarray, params: MPCParams) -> Pruning:
     are fixed so, b_col = 1 (eq. 12 forces it).
     """
     L, U = pair_bounds(states, params)
-    dc, dl, e = params.d_com, params.d_col, params.eps
+    dc, dl, e = params.d_com_face, params.d_col, params.eps
     com_one = L > dc
     com_keep = (U > dc) & ~com_one
     maybe = ~np.any(L >= dl + e, axis=2)                       # (N, P) collision possible
@@ -160,7 +160,7 @@ class FastTemplate:
         """The step's MILP with fixed binaries removed and tight Big-M; and its columns."""
         p, m = self.params, self.model.milp
         data = self.A.data.copy()
-        data[self.com_pos] = -(pr.U - p.d_com)                  # eq. 5 with M = U - d_com
+        data[self.com_pos] = -(pr.U - p.d_com_face)             # eq. 5 with M = U - d_com
         data[self.colg_pos] = (pr.L - p.d_col) - p.eps          # eq. 10 with m = L - d_col
         row_ub = m.row_ub.copy()
         row_ub[self.sum_rows] -= pr.colg_one.sum(axis=2)        # fixed ones leave eq. 12
@@ -191,7 +191,7 @@ def implied_plan(model: TrackingModel, sol: np.ndarray) -> Plan:
     jj = [j for _, j in pairs(model.n)]
     w = plan.states[:-1, ii, :2] - plan.states[:-1, jj, :2]     # (N, P, 2)
     proj = w[..., :1] * s + w[..., 1:2] * c
-    b_com = (proj - model.params.d_com > 0).astype(float)
+    b_com = (proj - model.params.d_com_face > 0).astype(float)
     b_colg = (proj - model.params.d_col <= 0).astype(float)
     return Plan(plan.states, plan.inputs, plan.d, b_com, b_colg, b_colg.min(axis=2))
 
@@ -362,7 +362,7 @@ class RelaxedLP:
         p, tpl, h = self.params, self.tpl, self._h
         h.changeColsBounds(len(self._x0), self._x0, x0, x0)
         # every coefficient is set each step, from reach bounds valid for fixed ones too
-        vals = np.concatenate([-np.maximum(pr.U - p.d_com, 0.0).ravel(),
+        vals = np.concatenate([-np.maximum(pr.U - p.d_com_face, 0.0).ravel(),
                                (np.minimum(pr.L - p.d_col, 0.0) - p.eps).ravel()])
         for (r, c), v in zip(self._coef, vals):
             h.changeCoeff(r, c, float(v))

@@ -40,11 +40,14 @@ class MPCParams:
     ymax: float = 10000.0
     eps: float = 0.01               # epsilon of eqs. 6, 10, 12 (m, and count for eq. 12)
     mip_rel_gap: float = 1e-7       # relative MIP gap for HiGHS
+    d_com_inner: bool = False       # True: the d_com polygon is inscribed in the circle
 
     def __post_init__(self) -> None:
         _int_at_least(self, "N", 1)
         _int_at_least(self, "n_gamma", 3)
         _int_at_least(self, "n_max", 1)
+        if not isinstance(self.d_com_inner, bool):
+            raise InputError("d_com_inner", self.d_com_inner, "true or false")
         for name in ("T_s", "v_max", "a_max", "d_com", "comm_range", "time_limit_s"):
             _positive(self, name)
         for name in ("d_col", "q_z", "q_delta", "q_u", "mip_rel_gap"):
@@ -59,6 +62,13 @@ class MPCParams:
             raise InputError("xmax", self.xmax, f"> xmin = {self.xmin} m")
         if not self.ymax > self.ymin:
             raise InputError("ymax", self.ymax, f"> ymin = {self.ymin} m")
+
+    @property
+    def d_com_face(self) -> float:
+        """Distance (m) of the communication polygon's faces (eqs. 4-6): ``d_com`` as in the
+        paper, so the Euclidean distance may reach d_com / cos(pi / n_gamma); with
+        ``d_com_inner`` the polygon is inscribed in the d_com circle instead."""
+        return self.d_com * math.cos(math.pi / self.n_gamma) if self.d_com_inner else self.d_com
 
     @property
     def v_face(self) -> float:

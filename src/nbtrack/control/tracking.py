@@ -60,7 +60,7 @@ def big_m(params: MPCParams) -> dict[str, float]:
     s, c = directions(params.n_gamma)
     W, H = params.xmax - params.xmin, params.ymax - params.ymin
     R = float(np.max(W * np.abs(s) + H * np.abs(c)))
-    return {"M1": R - params.d_com, "m1": -R - params.d_com,
+    return {"M1": R - params.d_com_face, "m1": -R - params.d_com_face,
             "M2": R - params.d_col, "m2": -R - params.d_col,
             "M3": float(params.n_gamma), "m3": 0.0}
 
@@ -162,8 +162,8 @@ def build_mld(n: int, params: MPCParams, one_sided: bool = False) -> MLDSystem:
             proj = {xi: s[g], yi: c[g], xj: -s[g], yj: -c[g]}
             neg = {k: -v for k, v in proj.items()}
             # eq. 5: g1 <= M1 b_com ; eq. 6: g1 >= eps + (m1 - eps)(1 - b_com)
-            R.add("com_upper", params.d_com, x=proj, d={L.com(p, g): -bm["M1"]})
-            R.add("com_lower", -params.d_com - bm["m1"], x=neg, d={L.com(p, g): e - bm["m1"]})
+            R.add("com_upper", params.d_com_face, x=proj, d={L.com(p, g): -bm["M1"]})
+            R.add("com_lower", -params.d_com_face - bm["m1"], x=neg, d={L.com(p, g): e - bm["m1"]})
             # eq. 9: g2 <= M2 (1 - b) ; eq. 10: g2 >= eps + (m2 - eps) b
             R.add("col_upper", params.d_col + bm["M2"], x=proj, d={L.colg(p, g): bm["M2"]})
             R.add("col_lower", -params.d_col - e, x=neg, d={L.colg(p, g): bm["m2"] - e})
@@ -191,7 +191,7 @@ def _one_sided_pair_rows(R: _Rows, L: Layout, p: int, idx: tuple[int, int, int, 
     xi, yi, xj, yj = idx
     for g in range(params.n_gamma):
         proj = {xi: s[g], yi: c[g], xj: -s[g], yj: -c[g]}
-        R.add("com_upper", params.d_com, x=proj, d={L.com(p, g): -bm["M1"]})  # eq. 5
+        R.add("com_upper", params.d_com_face, x=proj, d={L.com(p, g): -bm["M1"]})  # eq. 5
         R.add("col_lower", -params.d_col - params.eps, x={k: -v for k, v in proj.items()},
               d={L.colg(p, g): bm["m2"] - params.eps})  # eq. 10
     # eq. 12 on integers: b_col = 0 => not all b_col^gamma = 1
