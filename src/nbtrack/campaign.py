@@ -1,0 +1,332 @@
+"""Monte Carlo campaigns: the cross product of scenarios x strategies x seeds x parameter values on Dask.
+
+A sweep file (TOML) names what to vary; ``nbtrack sweep SWEEP.toml`` (or :func:`sweep`) runs every
+combination as an independent :func:`nbtrack.sim.run` on a Dask cluster and writes::
+
+    OUT/runs/<run id>/        the run's results folder (metrics.json, CSVs, figures),
+                              plus run.json (its parameters and status) and f1_over_time.csv
+    OUT/results.csv           the tidy table: one row per run, its parameters, status, error and
+                              every metric of metrics.json flattened (``f1_1e-07``, ``mpc_median_ms``)
+
+Example sweep file::
+
+    name = "small"
+    scenarios = ["paper"]                 # "paper" or scenario TOML paths (relative to this file)
+    strategies = ["paper", "lawnmower"]
+    seeds = [1, 2, 3]                     # or a count: seeds = 3 means 1, 2, 3
+    [set]                                 # applied to every run (dotted scenario fields)
+    duration = 1800.0
+    "control.formulation" = "fast"
+    [vary]                                # each key adds a factor to the cross product
+    "sampling.action_range" = [60.0, 90.0]
+
+A run's id is readable and ends in a hash of its fully resolved scenario, so rerunning a campaign
+skips exactly the runs whose results (``metrics.json``) already exist, and a changed setting makes
+new runs. A failed run is recorded with its error (``status = "failed"``) and the campaign goes on;
+it is retried on the next rerun.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import time
+import tomllib
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from .errors import InputError
+
+#: Name of the tidy table in a campaign folder.
+TABLE = "results.csv"
+#: Columns that describe a run (the rest of a row are its metrics).
+PARAM_COLUMNS = ("run_id", "scenario", "strategy", "seed", "status", "error", "folder")
+
+
+class SweepFile(BaseModel):
+    """A validated sweep file (see the module docstring)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(default="sweep", description="campaign name (default output folder campaigns/NAME)")
+    scenarios: tuple[str, ...] = Field(default=("paper",), min_length=1,
+                                       description='"paper" or scenario TOML files')
+    strategies: tuple[str, ...] = Field(default=("paper",), min_length=1, description="sampling strategies")
+    seeds: tuple[int, ...] | int = Field(default=(1,), description="seeds, or a count n meaning 1..n")
+    set: dict[str, Any] = Field(default_factory=dict, description="dotted scenario fields set in every run")
+    vary: dict[str, tuple[Any, ...]] = Field(default_factory=dict,
+                                             description="dotted scenario field -> values to sweep")
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v):
+        seeds = tuple(range(1, v + 1)) if isinstance(v, int) else tuple(v)
+        if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+            raise ValueError("a count >= 1 or a list of distinct seeds >= 0")
+        return seeds
+
+    @field_validator("strategies")
+    @classmethod
+    def _strategies(cls, v):
+        from .sampling import SAMPLERS
+
+        unknown = [s for s in v if s not in SAMPLERS]
+        if unknown:
+            raise ValueError(f"strategies from {sorted(SAMPLERS)} (unknown: {unknown})")
+        return v
+
+    @field_validator("vary")
+    @classmethod
+    def _vary(cls, v):
+        empty = [k for k, values in v.items() if not values]
+        if empty:
+            raise ValueError(f"at least one value per key (empty: {empty})")
+        return v
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: what to fly and where its results go."""
+
+    run_id: str
+    scenario: dict  #: the fully resolved scenario (JSON-able), validated
+    params: dict  #: the row's parameter columns: scenario, strategy, seed and each varied field
+    folder: str
+
+
+# --- reading and planning -------------------------------------------------------------------
+def load_sweep(path: str | Path) -> SweepFile:
+    """Read and validate a sweep TOML file; problems raise :class:`InputError` naming the field."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError("sweep file", str(path), f"a readable TOML file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError("sweep file", str(path), f"valid TOML ({exc})") from None
+    try:
+        return SweepFile.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        field = ".".join(str(p) for p in first["loc"]) or "sweep"
+        allowed = first["msg"].removeprefix("Value error, ")
+        if first["type"] == "extra_forbidden":
+            allowed = f"a known sweep field ({', '.join(SweepFile.model_fields)})"
+        raise InputError(field, first.get("input"), allowed, str(path)) from None
+
+
+def set_dotted(data: dict, dotted: str, value) -> None:
+    """Set ``data["a"]["b"] = value`` for ``dotted = "a.b"`` (creating tables as needed)."""
+    *parents, last = dotted.split(".")
+    node = data
+    for key in parents:
+        node = node.setdefault(key, {})
+        if not isinstance(node, dict):
+            raise InputError(dotted, value, f"a field inside a table ({key} is not one)")
+    node[last] = value
+
+
+def _base_scenario(source: str, base_dir: Path) -> tuple[str, dict]:
+    """A scenario's label and its data: ``"paper"`` or a TOML file relative to ``base_dir``."""
+    from . import scenario as sc
+
+    if source == "paper":
+        return "paper", sc.paper_scenario().model_dump(mode="json")
+    path = Path(source) if Path(source).is_absolute() else base_dir / source
+    return path.stem, sc.load(path).model_dump(mode="json")
+
+
+def _resolved(base: dict, strategy: str, seed: int, changes: dict, source: str) -> dict:
+    """The base scenario with strategy, seed and dotted changes applied, validated; JSON-able."""
+    from . import scenario as sc
+
+    data = json.loads(json.dumps(base))
+    for key, value in changes.items():
+        set_dotted(data, key, value)
+    data.setdefault("sampling", {})["strategy"] = strategy
+    for v in data.get("vehicles", []):
+        v.pop("strategy", None)  # the sweep's strategy applies to every vehicle
+    data["seed"] = seed
+    data.setdefault("output", {})["progress"] = False
+    return sc.from_dict(data, source=source).model_dump(mode="json")
+
+
+def _slug(value) -> str:
+    """A short file-name-safe rendering of a parameter value."""
+    return re.sub(r"[^A-Za-z0-9.+-]+", "_", f"{value:g}" if isinstance(value, float) else str(value))[:24]
+
+
+def run_id(label: str, strategy: str, seed: int, varied: dict, resolved: dict) -> str:
+    """Readable id of a run, ending in a hash of its resolved scenario (so changed settings differ)."""
+    digest = hashlib.sha256(json.dumps(resolved, sort_keys=True).encode()).hexdigest()[:8]
+    parts = [label, strategy, f"seed{seed}"] + [f"{k.split('.')[-1]}{_slug(v)}" for k, v in varied.items()]
+    return "-".join(_slug(p) for p in parts) + f"-{digest}"
+
+
+def plan(sweep: SweepFile, out: Path, base_dir: Path = Path("."), source: str = "sweep") -> list[RunSpec]:
+    """Every run of ``sweep`` (validated before anything runs), with its folder under ``out/runs``."""
+    import itertools
+
+    keys = list(sweep.vary)
+    specs = []
+    for src in sweep.scenarios:
+        label, base = _base_scenario(src, base_dir)
+        for strategy, seed, values in itertools.product(sweep.strategies, sweep.seeds,
+                                                        itertools.product(*sweep.vary.values())):
+            varied = dict(zip(keys, values))
+            resolved = _resolved(base, strategy, seed, {**sweep.set, **varied}, source)
+            rid = run_id(label, strategy, seed, varied, resolved)
+            params = {"scenario": label, "strategy": strategy, "seed": seed, **varied}
+            specs.append(RunSpec(rid, resolved, params, str(out / "runs" / rid)))
+    ids = [s.run_id for s in specs]
+    if len(set(ids)) != len(ids):
+        raise InputError("sweep", "duplicate runs", "distinct combinations (a value repeated in a list?)", source)
+    return specs
+
+
+# --- one run (executes on a Dask worker) ------------------------------------------------------
+def level_tag(level: float) -> str:
+    """A level as a column suffix: ``1e-07`` (shortest exact ``g`` form for levels like ``2.5e-07``)."""
+    short = f"{level:.0e}"
+    return short if float(short) == level else f"{level:g}"
+
+
+def flatten_metrics(metrics: dict) -> dict:
+    """metrics.json as one flat row: per-level figures get a ``_<level>`` suffix (``f1_1e-07``),
+    nested tables a prefix (``mpc_median_ms``); lists become ``; ``-joined text. None stays None."""
+    row: dict[str, Any] = {}
+    for key, value in metrics.items():
+        if key == "levels":
+            for lv in value:
+                tag = level_tag(lv["level"])
+                row.update({f"{k}_{tag}": v for k, v in lv.items() if k != "level"})
+        elif isinstance(value, dict):
+            row.update({f"{key}_{k}": v for k, v in value.items()})
+        elif isinstance(value, (list, tuple)):
+            row[key] = "; ".join(map(str, value))
+        else:
+            row[key] = value
+    return row
+
+
+def _row(spec: RunSpec, status: str, error: str = "", metrics: dict | None = None) -> dict:
+    return {"run_id": spec.run_id, **spec.params, "status": status, "error": error, "folder": spec.folder,
+            **flatten_metrics(metrics or {})}
+
+
+def _write_f1_over_time(folder: Path, result) -> None:
+    """``f1_over_time.csv`` (time_s, then F1 per level) of a finished run."""
+    from .sim.results import f1_timeseries
+
+    times, f1 = f1_timeseries(result.record, result.field, result.scenario)
+    levels = sorted(f1)
+    lines = ["time_s," + ",".join(f"f1_{level_tag(lv)}" for lv in levels)]
+    lines += [f"{t:g}," + ",".join(f"{f1[lv][i]:.6g}" for lv in levels) for i, t in enumerate(times)]
+    (folder / "f1_over_time.csv").write_text("\n".join(lines) + "\n")
+
+
+def execute(spec: RunSpec) -> dict:
+    """Fly one run and write its folder; the table row. Never raises: a failure is a ``failed`` row."""
+    from . import scenario as sc
+    from .sim import run
+    from .sim.recorder import write_metrics
+
+    folder = Path(spec.folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    try:
+        result = run(sc.from_dict(spec.scenario), out=folder, progress=False)
+        _write_f1_over_time(folder, result)
+        row = _row(spec, "ok", metrics=json.loads((folder / "metrics.json").read_text()))
+    except Exception as exc:  # noqa: BLE001 -- a failed run is data, not the end of the campaign
+        (folder / "error.txt").write_text(traceback.format_exc())
+        row = _row(spec, "failed", f"{type(exc).__name__}: {exc}")
+    row["campaign_wall_s"] = time.perf_counter() - start
+    write_metrics(folder / "run.json", row)
+    return row
+
+
+def cached_row(spec: RunSpec) -> dict | None:
+    """The row of a run whose results already exist (``metrics.json``), else None."""
+    folder = Path(spec.folder)
+    if not (folder / "metrics.json").is_file():
+        return None
+    row = _row(spec, "ok", metrics=json.loads((folder / "metrics.json").read_text()))
+    info = folder / "run.json"
+    if info.is_file():
+        row["campaign_wall_s"] = json.loads(info.read_text()).get("campaign_wall_s")
+    return row
+
+
+# --- the campaign ----------------------------------------------------------------------------
+def _client(workers: int, scheduler: str | None):
+    """A Dask client: to ``scheduler`` if given, else on a new local cluster of processes."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError("dask", "not installed", "pip install -e '.[campaign]'") from None
+    if scheduler:
+        return Client(scheduler), None
+    if workers < 1:
+        raise InputError("--workers", workers, "an integer >= 1")
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    return Client(cluster), cluster
+
+
+def write_table(rows: list[dict], path: Path) -> Path:
+    """The tidy table (CSV), parameter columns first, rows in plan order."""
+    import pandas as pd
+
+    frame = pd.DataFrame(rows)
+    first = [c for c in PARAM_COLUMNS if c in frame.columns]
+    frame = frame[first + [c for c in frame.columns if c not in first]]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frame.to_csv(path, index=False)
+    return path
+
+
+def sweep(specs: list[RunSpec], out: Path, *, workers: int = 1, scheduler: str | None = None,
+          log: Callable[[str], None] = print) -> Path:
+    """Run the runs of ``specs`` not already done on Dask; write ``out/results.csv``; its path."""
+    rows: dict[str, dict] = {}
+    todo = []
+    for spec in specs:
+        cached = cached_row(spec)
+        if cached is None:
+            todo.append(spec)
+        else:
+            rows[spec.run_id] = cached
+    log(f"{len(specs)} runs: {len(rows)} already done, {len(todo)} to run")
+    if todo:
+        rows.update(_run_on_dask(todo, workers, scheduler, log))
+    return write_table([rows[s.run_id] for s in specs], out / TABLE)
+
+
+def _run_on_dask(todo: list[RunSpec], workers: int, scheduler: str | None, log) -> dict[str, dict]:
+    """Submit every spec; collect rows as they finish (a lost task becomes a failed row)."""
+    from dask.distributed import as_completed
+
+    client, cluster = _client(workers, scheduler)
+    rows: dict[str, dict] = {}
+    try:
+        futures = {client.submit(execute, spec, key=f"nbtrack-{spec.run_id}", pure=False): spec for spec in todo}
+        for i, fut in enumerate(as_completed(futures), 1):
+            spec = futures[fut]
+            try:
+                row = fut.result()
+            except Exception as exc:  # noqa: BLE001 -- e.g. a worker died
+                row = _row(spec, "failed", f"{type(exc).__name__}: {exc}")
+            rows[spec.run_id] = row
+            log(f"[{i}/{len(todo)}] {spec.run_id}: {row['status']}"
+                + (f" ({row['error']})" if row["error"] else f" in {row.get('campaign_wall_s', math.nan):.0f} s"))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return rows

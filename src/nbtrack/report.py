@@ -1,0 +1,223 @@
+"""Summaries of a campaign table: mean +- 95 % confidence interval and comparison plots.
+
+``nbtrack report TABLE`` reads the tidy table written by :mod:`nbtrack.campaign` and, per
+group (scenario, strategy and every varied parameter; seeds are the replicates) and level:
+
+- prints F1, mean contour distance (m) and coverage as ``mean +- half-width`` of the 95 %
+  confidence interval of the mean (Student t with n - 1 degrees of freedom, n = successful
+  seeds; a run with no reconstructed contour has no contour distance and is left out of that
+  column's n, shown as ``n=``);
+- draws box plots across seeds (``report_boxes.png``) and the mean F1 over time per strategy
+  from each run folder's ``f1_over_time.csv`` (``report_f1_time.png``; runs without the file
+  are listed as missing).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .campaign import PARAM_COLUMNS
+from .errors import InputError
+
+#: The metrics summarised per level: column prefix -> (label, format).
+SUMMARY_METRICS = {"f1": ("F1", "{:.3f}"), "contour_mean_m": ("contour mean m", "{:.0f}"),
+                   "coverage": ("coverage", "{:.3f}")}
+#: Columns that are not group keys even though they are not metrics.
+_NOT_KEYS = {"run_id", "seed", "status", "error", "folder"}
+#: A per-level metric column ends in its level tag (``f1_1e-07``, ``coverage_2.5e-07``).
+_LEVEL_COLUMN = re.compile(r"_\d[\d.]*e[-+]\d+$")
+
+
+@dataclass(frozen=True)
+class Interval:
+    """Mean and half-width of its 95 % t confidence interval over ``n`` finite values."""
+
+    mean: float
+    half: float
+    n: int
+
+    def text(self, fmt: str) -> str:
+        """``mean +- half`` (``-`` when nothing is known, no interval for one value)."""
+        if self.n == 0:
+            return "-"
+        m = fmt.format(self.mean)
+        return m if self.n == 1 else f"{m} ± {fmt.format(self.half)}"
+
+
+def t_interval(values, confidence: float = 0.95) -> Interval:
+    """Mean and t-distribution half-width of ``values`` (NaN/inf left out)."""
+    from scipy import stats
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    n = v.size
+    if n == 0:
+        return Interval(math.nan, math.nan, 0)
+    if n == 1:
+        return Interval(float(v[0]), math.nan, 1)
+    half = stats.t.ppf(0.5 + confidence / 2, n - 1) * v.std(ddof=1) / math.sqrt(n)
+    return Interval(float(v.mean()), float(half), n)
+
+
+def load_table(path: str | Path):
+    """The campaign table as a DataFrame (all rows, failed ones included)."""
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("table", str(path), "a results.csv written by nbtrack sweep")
+    frame = pd.read_csv(path)
+    missing = [c for c in ("strategy", "status") if c not in frame.columns]
+    if missing:
+        raise InputError("table", str(path), f"a campaign table (missing columns {missing})")
+    return frame
+
+
+def levels_of(frame) -> list[str]:
+    """The level tags of the table's per-level columns (``1e-07``), ascending."""
+    tags = {m.group(1) for c in frame.columns if (m := re.fullmatch(r"f1_(\d.*e[-+]\d+)", c))}
+    return sorted(tags, key=float)
+
+
+def group_keys(frame) -> list[str]:
+    """Columns identifying a group: scenario, strategy and every varied parameter that varies."""
+    params = [c for c in frame.columns if c in PARAM_COLUMNS or ("." in c and not _LEVEL_COLUMN.search(c))]
+    return [c for c in params if c not in _NOT_KEYS and (c == "strategy" or frame[c].nunique() > 1)]
+
+
+def summary_rows(frame) -> list[dict]:
+    """Per group and level: the intervals of :data:`SUMMARY_METRICS` over successful seeds."""
+    ok = frame[frame["status"] == "ok"]
+    keys = group_keys(frame)
+    rows = []
+    for group, part in ok.groupby(keys, sort=False):
+        group = group if isinstance(group, tuple) else (group,)
+        for tag in levels_of(frame):
+            row = dict(zip(keys, group), level=tag, runs=len(part))
+            for prefix in SUMMARY_METRICS:
+                col = f"{prefix}_{tag}"
+                row[prefix] = t_interval(part[col]) if col in part else Interval(math.nan, math.nan, 0)
+            rows.append(row)
+    return rows
+
+
+def markdown(rows: list[dict], frame) -> str:
+    """The summary as a markdown table (mean ± 95 % CI half-width)."""
+    keys = group_keys(frame)
+    head = keys + ["level", "runs"] + [label for label, _ in SUMMARY_METRICS.values()]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [str(r[k]) for k in keys] + [r["level"], str(r["runs"])]
+        for prefix, (_, fmt) in SUMMARY_METRICS.items():
+            iv: Interval = r[prefix]
+            cells.append(iv.text(fmt) + (f" (n={iv.n})" if 0 < iv.n < r["runs"] else ""))
+        lines.append("| " + " | ".join(cells) + " |")
+    failed = frame[frame["status"] != "ok"]
+    if len(failed):
+        lines.append(f"\n{len(failed)} failed run(s): " + ", ".join(failed["run_id"].astype(str)))
+    return "\n".join(lines) + "\n"
+
+
+# --- plots ---------------------------------------------------------------------------------
+def _label(frame, keys: list[str], group) -> str:
+    group = group if isinstance(group, tuple) else (group,)
+    return " ".join(str(g) for k, g in zip(keys, group) if k != "scenario" or frame[k].nunique() > 1)
+
+
+def box_plots(frame, path: Path) -> Path:
+    """Box plots across seeds: one panel per metric and level, one box per group."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = frame[frame["status"] == "ok"]
+    keys, tags = group_keys(frame), levels_of(frame)
+    groups = list(ok.groupby(keys, sort=False))
+    fig, axes = plt.subplots(len(SUMMARY_METRICS), len(tags), figsize=(4 * len(tags), 3.2 * len(SUMMARY_METRICS)),
+                             squeeze=False)
+    for i, (prefix, (label, _)) in enumerate(SUMMARY_METRICS.items()):
+        for j, tag in enumerate(tags):
+            ax = axes[i][j]
+            data = [part[f"{prefix}_{tag}"].to_numpy(dtype=float) for _, part in groups]
+            ax.boxplot([d[np.isfinite(d)] for d in data], showmeans=True)
+            ax.set_xticks(range(1, len(groups) + 1), [_label(frame, keys, g) for g, _ in groups],
+                          rotation=30, ha="right", fontsize=8)
+            ax.set_title(f"{label}, level {tag} kg/m³", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def f1_curves(frame, table_dir: Path) -> tuple[dict, list[str]]:
+    """Per group: (times s, mean F1 per level tag) over its runs' ``f1_over_time.csv``; missing run ids."""
+    import pandas as pd
+
+    ok = frame[frame["status"] == "ok"]
+    keys = group_keys(frame)
+    curves, missing = {}, []
+    for group, part in ok.groupby(keys, sort=False):
+        series = []
+        for rid, folder in zip(part["run_id"], part["folder"]):
+            f = Path(folder) if Path(folder).is_absolute() else table_dir / "runs" / str(rid)
+            f = f / "f1_over_time.csv"
+            if f.is_file():
+                series.append(pd.read_csv(f))
+            else:
+                missing.append(str(rid))
+        if series:
+            n = min(len(s) for s in series)
+            mean = pd.concat([s.iloc[:n].reset_index(drop=True) for s in series]).groupby(level=0).mean()
+            curves[_label(frame, keys, group)] = mean
+    return curves, missing
+
+
+def f1_time_plot(frame, table_dir: Path, path: Path) -> tuple[Path, list[str]]:
+    """Mean F1 over time per group, one panel per level; returns the path and runs lacking the data."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves, missing = f1_curves(frame, table_dir)
+    tags = levels_of(frame)
+    fig, axes = plt.subplots(1, len(tags), figsize=(4 * len(tags), 3.2), squeeze=False)
+    for j, tag in enumerate(tags):
+        ax = axes[0][j]
+        for label, c in curves.items():
+            if f"f1_{tag}" in c:
+                ax.plot(c["time_s"] / 3600, c[f"f1_{tag}"], marker=".", label=label)
+        ax.set_title(f"mean F1, level {tag} kg/m³", fontsize=9)
+        ax.set_xlabel("time, h")
+        ax.set_ylim(0, 1)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path, missing
+
+
+def report(table: str | Path, out: str | Path | None = None, plots: bool = True) -> tuple[str, list[Path]]:
+    """Summary markdown of ``table`` and the plots written (into ``out``, default the table's folder)."""
+    table = Path(table)
+    frame = load_table(table)
+    if not (frame["status"] == "ok").any():
+        return markdown([], frame) + "no successful runs to summarise\n", []
+    text = markdown(summary_rows(frame), frame)
+    out = Path(out) if out is not None else table.parent
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.md").write_text(text)
+    written = [out / "summary.md"]
+    if plots:
+        written.append(box_plots(frame, out / "report_boxes.png"))
+        path, missing = f1_time_plot(frame, table.parent, out / "report_f1_time.png")
+        written.append(path)
+        if missing:
+            text += f"\nno f1_over_time.csv for {len(missing)} run(s): " + ", ".join(missing) + "\n"
+    return text, written
