@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from nbtrack.control import MPCParams, build_tracking_model
-from nbtrack.control.fast import FastFormulation, pair_bounds
+from nbtrack.control.fast import FastFormulation, pair_bounds, prune
 from nbtrack.control.formulation import PaperFormulation
 from nbtrack.control.highs import solve_once
 from nbtrack.control.situations import KINDS, random_situation
@@ -100,3 +100,20 @@ def test_fast_closed_loop_head_on_keeps_d_col():
         dmin = min(dmin, polygonal_norm(st[0, :2] - st[1, :2], params.n_gamma))
     assert dmin >= params.d_col
     assert st[0, 0] > 5200 and st[1, 0] < 4840
+
+
+def test_quick_alone_test_agrees_with_pruning():
+    """Whenever the cheap test says the own vehicle is alone, full pruning agrees."""
+    model = build_tracking_model(3, P)
+    form = FastFormulation(model, P)
+    rng = np.random.default_rng(7)
+    hits = 0
+    for _ in range(300):
+        kind = KINDS[rng.integers(3)]
+        st, _ = random_situation(kind, rng, P)
+        st[:, :2] += rng.uniform(-400, 400, size=(3, 2)) * rng.integers(0, 2)
+        for own in range(3):
+            if form._clearly_alone(st, own):
+                hits += 1
+                assert form._component(prune(st, P), own) == [own]
+    assert hits > 50

@@ -239,6 +239,31 @@ class FastFormulation:
                     grow = True
         return sorted(comp)
 
+    def _clearly_alone(self, st: np.ndarray, own: int) -> bool:
+        """A cheap sufficient test that every pair with ``own`` is pruned whole: with
+        reach radii R (speed disc at k = N-1), a pair at Euclidean distance D has
+        projections within D + R_i + R_j, and one of at least D cos(pi/n_gamma) - R_i - R_j."""
+        if not self.decompose:
+            return False
+        p = self.params
+        T, a, vm = p.T_s, p.a_max, p.v_max
+        cosg = float(np.cos(np.pi / p.n_gamma))
+
+        def radius(v: int) -> float:
+            s0 = float(np.hypot(st[v, 2], st[v, 3]))
+            steps = [s0] + [min(vm, s0 + j * T * a) for j in range(1, p.N - 1)]
+            return T * sum(steps) + (p.N - 1) * 0.5 * T * T * a + _SAFETY
+
+        r_own = radius(own)
+        for j in range(self.n):
+            if j == own:
+                continue
+            d = float(np.hypot(st[own, 0] - st[j, 0], st[own, 1] - st[j, 1]))
+            r = r_own + radius(j)
+            if not (d * cosg - r >= p.d_col + p.eps and d + r <= p.d_com_face):
+                return False
+        return True
+
     def solve(self, states, targets, own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
         """Solve the step; returns the result and vehicle ``own``'s inputs (N, 2)."""
         import time
@@ -247,6 +272,10 @@ class FastFormulation:
         st = np.asarray(states, dtype=float).reshape(-1, 4)
         tg = np.asarray(targets, dtype=float).reshape(-1, 2)
         vehicles = list(range(self.n))
+        if self.n > 1 and self._clearly_alone(st, own):
+            res, u = self._solve_alone(st[own], tg[own], own)
+            return SolveResult(res.status, res.has_solution, res.objective, res.x,
+                               time.perf_counter() - t0, res.mip_gap, res.nodes), u
         pr = prune(st, self.params) if self.n > 1 else None
         if self.decompose and pr is not None:
             vehicles = self._component(pr, own)
