@@ -251,11 +251,16 @@ def load(path: str | Path) -> Scenario:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError("scenario file", str(path), f"a readable TOML file ({exc.strerror})") from None
+    return from_toml(text, source=str(path))
+
+
+def from_toml(text: str, source: str | None = None) -> Scenario:
+    """Parse and validate a scenario from TOML text (``source`` names it in errors)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError("scenario file", str(path), f"valid TOML ({exc})") from None
-    return from_dict(data, source=str(path))
+        raise InputError("scenario file", source, f"valid TOML ({exc})") from None
+    return from_dict(data, source=source)
 
 
 def dumps(scenario: Scenario) -> str:

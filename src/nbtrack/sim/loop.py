@@ -13,12 +13,19 @@ vehicle, in this order (SPEC "The system in one picture", decisions 4-6):
    motion is the double integrator.
 
 A run is a function of its scenario, field and seed: every random draw comes from generators
-spawned from ``scenario.seed``.
+spawned from ``scenario.seed``. Faults (lost vehicles, lost messages) are injected as
+:mod:`nbtrack.sim.faults` defines; checkpoints (:mod:`nbtrack.sim.checkpoint`) are written every
+``output.checkpoint_minutes`` and :func:`resume` continues one to the same results as a run that
+was never stopped. Ctrl-C stops a run at the end of the current step, writes a checkpoint and the
+partial results, and raises :class:`RunInterrupted`.
 """
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +38,9 @@ from ..mapping import Exchange
 from ..plume import Field, default_plume, read_field
 from ..sampling import PointStatus, SamplingParams, SamplingPoints, make_sampler, measure
 from ..sampling.baselines import TeamContext, bind_team
-from ..scenario import Scenario, paper_scenario
-from .recorder import Recorder
+from ..scenario import Scenario, from_toml, paper_scenario
+from . import checkpoint, faults
+from .recorder import Recorder, write_faults
 from .results import Result, evaluate, write_folder
 
 
@@ -98,9 +106,12 @@ class Mission:
         self.state = np.zeros((n, 4))
         self.state[:, :2] = [v.start for v in scn.vehicles]
         self.levels = np.array([v.level for v in scn.vehicles])
-        seeds = np.random.SeedSequence(scn.seed).spawn(2 * n)
+        self.alive = np.ones(n, dtype=bool)
+        root = np.random.SeedSequence(scn.seed)
+        seeds = root.spawn(2 * n)
         self.noise_rng = [np.random.default_rng(s) for s in seeds[:n]]
         self.sampler_rng = [np.random.default_rng(s) for s in seeds[n:]]
+        self.fault_rng = np.random.default_rng(root.spawn(1)[0])  # after the others: they stay as they were
         sp = sampling_params(scn)
         self.sampling = sp
         self.maps = [sp.new_map(fld.grid, v) for v in range(n)]
@@ -111,6 +122,7 @@ class Mission:
         self.mpc = DistributedMPC(mpc_params(scn, fld))
         self.record = Recorder(n, scn.steps)
         self.k = 0
+        self.wall_s = 0.0  # wall time spent stepping, s (summed over resumed segments)
 
     @property
     def n(self) -> int:
@@ -121,10 +133,33 @@ class Mission:
         """Simulated time at the start of the next step, s."""
         return self.k * self.dt
 
+    @property
+    def live(self) -> list[int]:
+        """Indices of the vehicles not lost."""
+        return np.flatnonzero(self.alive).tolist()
+
+    # --- faults -----------------------------------------------------------------------------
+    def _lose_vehicles(self) -> None:
+        """Take out the vehicles whose loss time has come (see :mod:`nbtrack.sim.faults`)."""
+        for loss in faults.due_losses(self.scenario.faults, self.alive, self.t):
+            v = loss.vehicle
+            self.alive[v] = False
+            self.state[v, 2:] = 0.0
+            self.points[v].point = None
+            event = {"t": self.t, "event": "vehicle_lost", "vehicle": v, "position": self.state[v, :2].tolist(),
+                     "level": float(self.levels[v]), "reassigned_to": None}
+            if loss.reassign:
+                taker = faults.pick_taker(v, self.state[:, :2], self.alive, self.levels)
+                if taker is not None:
+                    event["reassigned_to"], event["taker_previous_level"] = taker, float(self.levels[taker])
+                    self.levels[taker] = self.levels[v]
+                    self.points[taker].point = None  # a new point for the new level in phase 3
+            self.record.events.append(event)
+
     # --- the four phases of a step --------------------------------------------------------
     def _measure(self) -> None:
         """Phase 1: dwell, and measure where a sampling point has been processed."""
-        for v in range(self.n):
+        for v in self.live:
             x, y = self.state[v, :2]
             event = self.points[v].update(float(x), float(y), self.t)
             if event.status is PointStatus.PROCESSED:
@@ -139,12 +174,18 @@ class Mission:
         self.record.samples.append((self.t, v, x, y, 10.0**z, true, float(self.levels[v])))
 
     def _share(self, positions: np.ndarray) -> None:
-        """Phase 2: exchange samples within each connected component of the range graph."""
-        self.exchange.share(positions, self.scenario.comm_range)
+        """Phase 2: exchange samples within each connected component of the (delivered) range graph."""
+        scn = self.scenario
+        if self.alive.all() and not scn.faults.comm:
+            self.exchange.share(positions, scn.comm_range)
+            return
+        adj = faults.delivered_links(scn.faults, positions, self.alive, scn.comm_range, self.t, self.fault_rng,
+                                     self.record.comm)
+        self.exchange.share_components(faults.components(adj))
 
     def _plan_points(self) -> None:
         """Phase 3: a new sampling point where none is pending (processed or expired)."""
-        for v in range(self.n):
+        for v in self.live:
             points = self.points[v]
             if points.point is None:
                 x, y = self.samplers[v].propose(self.maps[v], self.state[v, :2], float(self.levels[v]),
@@ -152,10 +193,23 @@ class Mission:
                 points.assign(x, y, self.t)
 
     def _control(self) -> tuple[np.ndarray, np.ndarray]:
-        """Phase 4: every vehicle's own first input from its own MILP (m/s^2, shape (n, 2))."""
-        targets = np.array([[p.point.x, p.point.y] for p in self.points])
-        inputs, infos = self.mpc.step(self.state, targets)
-        for v, info in enumerate(infos):
+        """Phase 4: every vehicle's own first input from its own MILP (m/s^2, shape (n, 2)).
+
+        A lost vehicle gets no input and is in no subsystem (its position is hidden at infinity).
+        """
+        targets = np.array([[p.point.x, p.point.y] if p.point is not None else [np.nan, np.nan]
+                            for p in self.points]).reshape(-1, 2)
+        if self.alive.all():
+            inputs, infos = self.mpc.step(self.state, targets)
+            pairs = list(enumerate(infos))
+        else:
+            seen = self.state.copy()
+            seen[~self.alive, :2] = np.inf
+            inputs, pairs = np.zeros((self.n, 2)), []
+            for v in self.live:
+                inputs[v], info = self.mpc.control(v, seen, targets)
+                pairs.append((v, info))
+        for v, info in pairs:
             self.record.solve_seconds.append(info.solve_time_s)
             if info.fallback:
                 self.record.fallbacks += 1
@@ -166,22 +220,38 @@ class Mission:
     def step(self) -> None:
         """Advance the mission by one sample time."""
         rec, k = self.record, self.k
+        self._lose_vehicles()
+        rec.reserve(k + 1)
         positions = self.state[:, :2].copy()
         self._measure()
         self._share(positions)
         self._plan_points()
         inputs, targets = self._control()
         rec.trajectory[k] = np.column_stack([self.state, inputs, targets])
-        d = metrics.pair_distances(positions)[np.triu_indices(self.n, k=1)]
+        rec.trajectory[k, ~self.alive] = np.nan
+        self._record_team(k, positions, inputs)
+        moved = double_integrator_step(self.state, inputs, self.dt)
+        moved[~self.alive] = self.state[~self.alive]
+        self.state = moved
+        self.k += 1
+        rec.done = self.k
+
+    def _record_team(self, k: int, positions: np.ndarray, inputs: np.ndarray) -> None:
+        """Pair metrics of step ``k`` over the vehicles not lost."""
+        rec, live = self.record, self.alive
+        p = positions[live]
+        d = metrics.pair_distances(p)[np.triu_indices(p.shape[0], k=1)]
         rec.max_pair[k] = d.max() if d.size else 0.0
         rec.min_pair[k] = d.min() if d.size else np.inf
         rec.within_dcom[k] = bool(np.all(d <= self.scenario.control.d_com))
-        rec.connected[k] = metrics.is_connected(positions, self.scenario.comm_range)
+        rec.connected[k] = metrics.is_connected(p, self.scenario.comm_range)
         rec.min_pair_between_steps[k] = metrics.min_distance_between_steps(
-            positions, self.state[:, 2:], inputs, self.dt)
-        self.state = double_integrator_step(self.state, inputs, self.dt)
-        self.k += 1
-        rec.done = self.k
+            p, self.state[live, 2:], inputs[live], self.dt)
+
+    def reset_solvers(self) -> None:
+        """Drop every controller's solver warm starts (done at each periodic checkpoint)."""
+        for v in range(self.n):
+            self.mpc.controller(v).reset_solvers()
 
     def on_level_now(self) -> float:
         """Share of all samples so far that lie on their vehicle's level (for the progress bar)."""
@@ -191,6 +261,15 @@ class Mission:
         true = np.log10(np.array([r[5] for r in rows]))
         lv = np.log10(np.array([r[6] for r in rows]))
         return float(np.mean(np.abs(true - lv) <= metrics.ON_LEVEL_DECADES))
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a run after a whole step; ``result`` holds the partial results (written to
+    ``result.out`` with a checkpoint there, when the run had a results folder)."""
+
+    def __init__(self, result: Result):
+        super().__init__(f"interrupted at t = {result.metrics['sim_s']:g} s")
+        self.result = result
 
 
 def run(scenario: Scenario | None = None, field: Field | None = None, *, out: str | Path | None = None,
@@ -204,29 +283,120 @@ def run(scenario: Scenario | None = None, field: Field | None = None, *, out: st
     field:
         The true field (default: the scenario's ``plume``).
     out:
-        Results folder to write (nothing is written when ``None``).
+        Results folder to write (nothing is written when ``None``); checkpoints go there too.
     progress:
         Show a progress bar (default: the scenario's ``output.progress``).
     steps:
-        Stop after this many steps (default: the whole ``duration``).
+        Stop after this many steps (default: the whole ``duration``); with ``out``, a checkpoint
+        is written where it stops, so :func:`resume` can continue it.
+
+    Raises
+    ------
+    RunInterrupted
+        On Ctrl-C, after the current step, the checkpoint and the partial results.
     """
     scn = scenario if scenario is not None else paper_scenario()
     fld = field if field is not None else load_field(scn)
+    return _fly(Mission(scn, fld), out, progress, steps)
+
+
+def resume(folder: str | Path, field: Field | None = None, *, progress: bool | None = None,
+           steps: int | None = None) -> Result:
+    """Continue the run whose checkpoint is in ``folder`` (its results folder) to its end.
+
+    The scenario comes from the checkpoint; ``field`` defaults to the scenario's plume and must be
+    the field the run started with. ``steps`` counts from the mission's start, as in :func:`run`.
+    The results folder is rewritten; they equal those of a run that was never stopped (except the
+    wall-time figures).
+    """
+    folder = Path(folder)
+    path = folder / checkpoint.FILENAME
+    meta, arrays = checkpoint.load(path)
+    scn = from_toml(str(meta.get("scenario", "")), source=f"{path} (scenario)")
+    fld = field if field is not None else load_field(scn)
     mission = Mission(scn, fld)
-    total = scn.steps if steps is None else min(int(steps), scn.steps)
+    checkpoint.restore(mission, meta, arrays, str(path))
+    return _fly(mission, folder, progress, steps)
+
+
+def _fly(mission: Mission, out: str | Path | None, progress: bool | None, steps: int | None) -> Result:
+    """Step ``mission`` to ``steps`` (or its end), checkpointing; evaluate and write the results."""
+    scn = mission.scenario
+    out = Path(out) if out is not None else None
+    total = scn.steps if steps is None else max(min(int(steps), scn.steps), mission.k)
     show = scn.output.progress if progress is None else progress
+    every = scn.checkpoint_steps
+    saved_at = None
     start = time.perf_counter()
-    with tqdm(total=total, disable=not show, unit="step", dynamic_ncols=True) as bar:
-        for k in range(total):
+    with _ctrl_c() as stop, tqdm(total=total, initial=mission.k, disable=not show, unit="step",
+                                 dynamic_ncols=True) as bar:
+        while mission.k < total and not stop.is_set():
             mission.step()
-            if show and (k % 300 == 299 or k == total - 1):
+            k = mission.k
+            if every is not None and k % every == 0:
+                mission.reset_solvers()
+                if out is not None:
+                    _save(mission, out, start)
+                    saved_at = k
+            if show and (k % 300 == 0 or k == total):
                 bar.set_postfix_str(f"t={mission.t / 3600:.2f} h samples={len(mission.record.samples)} "
                                     f"on-level={mission.on_level_now():.2f}", refresh=False)
-                bar.update(k + 1 - bar.n)
-    wall = time.perf_counter() - start
-    values, final = evaluate(mission.record, fld, scn, wall)
-    values["warnings"] = mission.warnings
-    result = Result(scn, fld, mission.record, values, reconstruction_log10=final)
-    if out is not None:
-        result.out = write_folder(Path(out), result)
+                bar.update(k - bar.n)
+    interrupted = stop.is_set() and mission.k < total
+    if out is not None and saved_at != mission.k and (interrupted or mission.k < scn.steps):
+        _save(mission, out, start)
+    mission.wall_s += time.perf_counter() - start
+    result = _evaluate(mission, out)
+    if interrupted:
+        raise RunInterrupted(result)
     return result
+
+
+def _save(mission: Mission, out: Path, start: float) -> None:
+    """Write ``mission``'s checkpoint into the results folder ``out`` (wall time counted to now)."""
+    out.mkdir(parents=True, exist_ok=True)
+    wall = mission.wall_s
+    mission.wall_s = wall + time.perf_counter() - start
+    try:
+        checkpoint.save(out / checkpoint.FILENAME, *checkpoint.capture(mission))
+    finally:
+        mission.wall_s = wall
+
+
+def _evaluate(mission: Mission, out: Path | None) -> Result:
+    """Metrics of the mission so far; writes the results folder (and ``faults.json``) into ``out``."""
+    scn, fld, rec = mission.scenario, mission.field, mission.record
+    values, final = evaluate(rec, fld, scn, mission.wall_s)
+    values["warnings"] = mission.warnings
+    values["faults"] = {"vehicles_lost": int((~mission.alive).sum()), **rec.comm}
+    if rec.done < scn.steps:
+        values["stopped_at_step"] = int(rec.done)
+    result = Result(scn, fld, rec, values, reconstruction_log10=final)
+    if out is not None:
+        result.out = write_folder(out, result)
+        write_faults(out / "faults.json", rec)
+    return result
+
+
+@contextmanager
+def _ctrl_c():
+    """A flag set by the first Ctrl-C (SIGINT) while the block runs; a second one interrupts at once.
+
+    Only the main thread can take signals; elsewhere the flag is never set.
+    """
+    flag = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    restore = previous if previous is not None else signal.default_int_handler
+
+    def handler(signum, frame):
+        flag.set()
+        signal.signal(signal.SIGINT, restore)
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, restore)

@@ -1,11 +1,12 @@
 """What a run records while it flies, and the results folder it writes.
 
-The recorder keeps preallocated arrays for the trajectories (one row per step and vehicle)
-and a growing list of samples; :func:`write_results` turns a finished record into the
-results folder (SPEC "How we measure", issue 6):
+The recorder keeps per-step arrays that grow with the run (one row per step and vehicle for the
+trajectories) and a growing list of samples; :mod:`nbtrack.sim.results` turns a finished record
+into the results folder (SPEC "How we measure", issue 6):
 
 ``config.toml`` ``metrics.json`` ``samples.csv`` ``trajectories.csv`` ``reconstruction.nc``
-``figures/``.
+``figures/``; the simulation loop adds ``faults.json`` (:func:`write_faults`) and, with
+checkpoints on, ``checkpoint.npz`` (:mod:`nbtrack.sim.checkpoint`).
 """
 
 from __future__ import annotations
@@ -26,36 +27,99 @@ TRAJECTORY_COLUMNS = ("time_s", "vehicle", "x_m", "y_m", "vx_m_s", "vy_m_s", "ax
 SAMPLE_COLUMNS = ("time_s", "vehicle", "x_m", "y_m", "measured_kg_m3", "true_kg_m3", "level_kg_m3")
 
 
+#: Per-step arrays of a :class:`Recorder`: name -> (fill value, dtype); rows are steps.
+STEP_ARRAYS = {
+    "min_pair": (np.inf, float),  # m, at the step
+    "min_pair_between_steps": (np.inf, float),  # m, over the step's flight
+    "max_pair": (0.0, float),  # m
+    "connected": (False, bool),
+    "within_dcom": (False, bool),
+}
+
+
 @dataclass
 class Recorder:
-    """Per-step records of a run with ``n_vehicles`` over ``steps`` steps."""
+    """Per-step records of a run with ``n_vehicles`` over (at most) ``steps`` steps.
+
+    The per-step arrays grow in chunks as the run advances (:meth:`reserve`), so a long
+    duration costs memory only for the steps flown; rows ``[:done]`` are valid. A lost vehicle's
+    trajectory rows are NaN from its loss on. ``events`` lists fault events (vehicle losses);
+    ``comm`` counts link-steps whose sample exchange was dropped or fell in an outage.
+    """
 
     n_vehicles: int
     steps: int
-    trajectory: np.ndarray = field(init=False)  # (steps, n, 8): x y vx vy ax ay tx ty
-    min_pair: np.ndarray = field(init=False)  # (steps,), m, at the step
-    min_pair_between_steps: np.ndarray = field(init=False)  # (steps,), m, over the step's flight
-    max_pair: np.ndarray = field(init=False)  # (steps,), m
-    connected: np.ndarray = field(init=False)  # (steps,), bool
-    within_dcom: np.ndarray = field(init=False)  # (steps,), bool
+    trajectory: np.ndarray = field(init=False)  # (rows, n, 8): x y vx vy ax ay tx ty
+    min_pair: np.ndarray = field(init=False)
+    min_pair_between_steps: np.ndarray = field(init=False)
+    max_pair: np.ndarray = field(init=False)
+    connected: np.ndarray = field(init=False)
+    within_dcom: np.ndarray = field(init=False)
     solve_seconds: list = field(default_factory=list)
     fallbacks: int = 0
     fallback_log: list = field(default_factory=list)
     samples: list = field(default_factory=list)  # rows of SAMPLE_COLUMNS
+    events: list = field(default_factory=list)
+    comm: dict = field(default_factory=lambda: {"links_dropped": 0, "links_in_outage": 0})
     done: int = 0
 
     def __post_init__(self) -> None:
-        self.trajectory = np.full((self.steps, self.n_vehicles, 8), np.nan)
-        self.min_pair = np.full(self.steps, np.inf)
-        self.min_pair_between_steps = np.full(self.steps, np.inf)
-        self.max_pair = np.zeros(self.steps)
-        self.connected = np.zeros(self.steps, dtype=bool)
-        self.within_dcom = np.zeros(self.steps, dtype=bool)
+        self.trajectory = np.full((0, self.n_vehicles, 8), np.nan)
+        for name, (fill, dtype) in STEP_ARRAYS.items():
+            setattr(self, name, np.full(0, fill, dtype=dtype))
+        self.reserve(min(self.steps, 1024))
+
+    @property
+    def capacity(self) -> int:
+        """Rows allocated in the per-step arrays."""
+        return self.trajectory.shape[0]
+
+    def reserve(self, rows: int) -> None:
+        """Make room for at least ``rows`` steps (doubling, never beyond ``steps``)."""
+        if rows <= self.capacity:
+            return
+        new = min(max(rows, 2 * self.capacity), max(self.steps, rows))
+        grown = np.full((new, self.n_vehicles, 8), np.nan)
+        grown[: self.capacity] = self.trajectory
+        self.trajectory = grown
+        for name, (fill, dtype) in STEP_ARRAYS.items():
+            old = getattr(self, name)
+            arr = np.full(new, fill, dtype=dtype)
+            arr[: old.size] = old
+            setattr(self, name, arr)
 
     def sample_array(self, column: str) -> np.ndarray:
         """One column of the samples as an array."""
         i = SAMPLE_COLUMNS.index(column)
         return np.array([row[i] for row in self.samples], dtype=float)
+
+    # --- checkpoints ---------------------------------------------------------------------
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """The recorded rows ``[:done]`` as arrays (for a checkpoint)."""
+        k = self.done
+        out = {"trajectory": self.trajectory[:k].copy(),
+               "solve_seconds": np.asarray(self.solve_seconds, dtype=float),
+               "samples": np.asarray(self.samples, dtype=float).reshape(-1, len(SAMPLE_COLUMNS))}
+        out.update({name: getattr(self, name)[:k].copy() for name in STEP_ARRAYS})
+        return out
+
+    def state_meta(self) -> dict:
+        """The recorder's non-array state as JSON-able values (for a checkpoint)."""
+        return {"done": int(self.done), "fallbacks": int(self.fallbacks), "fallback_log": self.fallback_log,
+                "events": self.events, "comm": dict(self.comm)}
+
+    def load_state(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
+        """Restore what :meth:`state_arrays` and :meth:`state_meta` returned."""
+        k = int(meta["done"])
+        self.reserve(k)
+        self.trajectory[:k] = arrays["trajectory"]
+        for name in STEP_ARRAYS:
+            getattr(self, name)[:k] = arrays[name]
+        self.solve_seconds = [float(x) for x in arrays["solve_seconds"]]
+        self.samples = [(float(r[0]), int(r[1]), *map(float, r[2:])) for r in arrays["samples"]]
+        self.done, self.fallbacks = k, int(meta["fallbacks"])
+        self.fallback_log, self.events = list(meta["fallback_log"]), list(meta["events"])
+        self.comm = {key: int(v) for key, v in meta["comm"].items()}
 
 
 def write_trajectories(path: Path, rec: Recorder, dt: float) -> None:
@@ -97,6 +161,14 @@ def write_reconstruction(path: Path, grid: Grid, rec_log10: np.ndarray, true_log
     )
     packed = {"dtype": "float32", "zlib": True, "complevel": 4}
     ds.to_netcdf(path, encoding={"reconstruction": packed, "concentration": packed})
+
+
+def write_faults(path: Path, rec: Recorder) -> None:
+    """``faults.json``: every solver fallback (time, vehicle, reason, the team's state and targets),
+    every fault event (vehicle losses, reassignments) and the communication-fault counts."""
+    data = {"fallbacks": rec.fallbacks, "fallback_log": rec.fallback_log, "events": rec.events,
+            "comm": rec.comm}
+    path.write_text(json.dumps(_json_safe(data), indent=1) + "\n")
 
 
 def write_metrics(path: Path, metrics: dict) -> None:
