@@ -59,6 +59,8 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--formulation", choices=("paper", "fast"), help="MILP formulation")
     p.add_argument("--out", type=Path, help="results folder (default: a new folder under runs/)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--resume", type=Path, metavar="DIR",
+                   help="continue the run whose checkpoint is in results folder DIR (its scenario is used)")
     p.set_defaults(func=_cmd_run)
 
 
@@ -92,14 +94,45 @@ def _new_run_folder(name: str) -> Path:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .sim import run
 
-    scn = _resolved_scenario(args)
-    out = args.out or _new_run_folder(scn.name)
-    result = run(scn, out=out, progress=not args.quiet)
+    from .sim.loop import RunInterrupted
+
+    try:
+        result = _resumed(args) if args.resume else _started(args)
+    except RunInterrupted as stop:
+        where = stop.result.out
+        print(f"interrupted at t = {stop.result.metrics['sim_s']:g} s"
+              + (f"; partial results and checkpoint in {where}; continue with: nbtrack run --resume {where}"
+                 if where else ""), file=sys.stderr)
+        return 130
     for w in result.metrics.get("warnings", []):
         print(f"warning: {w}", file=sys.stderr)
     print(_summary_table(result.metrics))
     print(f"results: {result.out}")
     return 0
+
+
+def _started(args: argparse.Namespace):
+    """A new run of the resolved scenario."""
+    from .sim import run
+
+    scn = _resolved_scenario(args)
+    out = args.out or _new_run_folder(scn.name)
+    return run(scn, out=out, progress=not args.quiet)
+
+
+def _resumed(args: argparse.Namespace):
+    """Continue the checkpoint in ``--resume DIR``; the scenario is the checkpoint's."""
+    from .errors import InputError
+    from .plume import read_field
+    from .sim.loop import resume
+
+    given = [name for name, v in (("scenario", args.scenario), ("--hours", args.hours), ("--seed", args.seed),
+                                  ("--formulation", args.formulation), ("--out", args.out)) if v is not None]
+    if given:
+        raise InputError("--resume", str(args.resume),
+                         f"no {', '.join(given)} with it (the checkpoint holds the scenario; results go to DIR)")
+    fld = read_field(args.plume) if args.plume else None
+    return resume(args.resume, fld, progress=not args.quiet)
 
 
 def _summary_table(m: dict) -> str:
