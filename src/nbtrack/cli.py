@@ -92,9 +92,7 @@ def _new_run_folder(name: str) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .sim import run
-
-    from .sim.loop import RunInterrupted
+    from .sim import RunInterrupted
 
     try:
         result = _resumed(args) if args.resume else _started(args)
