@@ -106,11 +106,15 @@ class TwoStageSampler:
         window = Window.around(map.grid, x, y, self.params.d_act)  # eq. 15
         stats = map.stats(window, self.estimator_for(map))
         own = cell_index(map.grid, x, y)
-        score = np.asarray(self.score(stats, level_log10, own), dtype=float).ravel()
+        score = self.stage1(map, stats, level_log10, own)
         cand = top_k_random_ties(score, self.params.n_c, rng)  # stage 1
         gap = np.abs(stats.mean.ravel()[cand] - level_log10)  # eq. 16
         pick = int(cand[random_argmin(gap, rng)])  # stage 2
         return _proposal(map, window, pick, cand, stats)
+
+    def stage1(self, map: ProbabilisticMap, stats: CellStats, level_log10: float, own: tuple[int, int]) -> np.ndarray:
+        """Stage-1 scores of the window's cells, flat (``score``; subclasses may also use the map)."""
+        return np.asarray(self.score(stats, level_log10, own), dtype=float).ravel()
 
     def propose(self, map: ProbabilisticMap, position, level: float, rng: np.random.Generator) -> tuple[float, float]:
         """Next sampling point (cell centre, m)."""
@@ -191,6 +195,7 @@ def _random(params: SamplingParams) -> Sampler:
 
 
 from .baselines import BASELINES  # noqa: E402 -- after the classes the baselines build on
+from .tracking import TRACKING  # noqa: E402 -- issue 4's tracking samplers (sampling/tracking.py)
 
 #: Named strategies: name -> factory(params). ``paper`` uses ``params.weighting`` (literal by
 #: default); ``paper-decay`` and ``paper-gaussian`` are the other readings of SPEC decision 3.
@@ -201,6 +206,7 @@ SAMPLERS: MappingProxyType[str, Callable[[SamplingParams], Sampler]] = MappingPr
         "paper-gaussian": lambda p: _paper(p, "gaussian", "paper-gaussian"),
         "random": _random,
         **BASELINES,  # straddle, lawnmower, follower (sampling/baselines.py)
+        **TRACKING,  # linear, linear-straddle, track-noage, track (sampling/tracking.py)
     }
 )
 

@@ -1,0 +1,157 @@
+"""Samplers that track their level (issue 4), in the paper's two-stage form (III-C).
+
+Stage 1 still picks ``n_c`` candidates of the action area by an uncertainty score and stage 2
+still takes the candidate whose estimate is closest to the level (eq. 16). What changes:
+
+- the estimate carries direction: :class:`~nbtrack.mapping.gradient.LocalLinearEstimator`
+  (a local plane per cell), so estimates extrapolate into unsampled cells;
+- stage 1 ranks by *uncertainty about the level crossing* (:class:`CrossingScore`)::
+
+      score_c = log K_c - 1/2 (delta_c / w)^2,     K_c = var_c / (var_c + sigma^2)
+      delta_c = |mu_c - l| / max(|g_c|, g_min)
+
+  ``K_c`` is the Kalman gain a new sample would get in the cell (1 where nothing is known, 1/2
+  on a fresh sample; it regrows as the samples age when the estimator forgets), i.e. the share
+  of the cell's uncertainty a sample would remove. ``delta_c`` is the estimated distance (m) from
+  the cell to the level's crossing along the local gradient, and ``exp(-delta^2 / 2w^2)`` the
+  weight of "the contour runs through here". The product is the variance weighted by closeness
+  to the level. A vehicle on its contour therefore picks the unsampled contour ahead of it (the
+  stretch behind has small K) and goes round; with forgetting it comes back on the next lap.
+  Samples of teammates lower K as well, so vehicles on one level avoid each other's fresh
+  stretches.
+- search: while no sample in reach is above the floor (nothing known about the plume), stage 1
+  is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
+  interior, never over the same ground.
+
+Strategies (registered in :data:`nbtrack.sampling.SAMPLERS` from :data:`TRACKING`): see there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mapping import CellStats, ProbabilisticMap
+from ..mapping.gradient import LocalLinearEstimator
+from .params import SamplingParams
+from .sampler import Sampler, TwoStageSampler
+
+#: Closeness width w of the crossing score, m.
+DEFAULT_WIDTH_M = 30.0
+#: Smallest gradient magnitude used for delta, log10 units per m (~3x the noise slope of two
+#: samples 100 m apart with sigma = 0.01).
+DEFAULT_G_MIN = 3e-4
+#: Forgetting time constant of the default tracker, s.
+DEFAULT_TAU_S = 1800.0
+#: A sample counts as "seeing the plume" when it is this far above the floor, log10 units.
+PLUME_SEEN_DECADES = 0.5
+#: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
+PROTOTYPE_BETA = 3.0
+
+
+def kalman_gain(precision: np.ndarray, sigma2: float) -> np.ndarray:
+    """Gain ``var / (var + sigma^2) = 1 / (1 + sigma^2 P)`` of a new sample per cell (1 if unknown)."""
+    return 1.0 / (1.0 + sigma2 * precision)
+
+
+def crossing_distance(stats: CellStats, level_log10: float, g_min: float) -> np.ndarray:
+    """Estimated distance from each cell to the level's crossing, m: ``|mu - l| / max(|g|, g_min)``."""
+    g = np.hypot(stats.grad_x, stats.grad_y) if hasattr(stats, "grad_x") else 0.0
+    return np.abs(stats.mean - level_log10) / np.maximum(g, g_min)
+
+
+@dataclass(frozen=True)
+class CrossingScore:
+    """Stage 1: ``log K - (delta / w)^2 / 2``: uncertainty weighted by closeness to the level crossing.
+
+    ``sigma2`` is the noise variance (log10 units)^2, ``width_m`` is w, ``g_min`` in log10
+    units per m. Needs :class:`~nbtrack.mapping.gradient.GradientStats` for ``delta``
+    (plain :class:`CellStats` use ``g_min``).
+    """
+
+    sigma2: float
+    width_m: float = DEFAULT_WIDTH_M
+    g_min: float = DEFAULT_G_MIN
+
+    def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
+        delta = crossing_distance(stats, level_log10, self.g_min)
+        return np.log(kalman_gain(stats.precision, self.sigma2)) - 0.5 * (delta / self.width_m) ** 2
+
+
+@dataclass(frozen=True)
+class StraddleScore:
+    """The second prototype's stage 1: ``beta * sigma - |mu - l|``, the vehicle's own cell excluded."""
+
+    beta: float = PROTOTYPE_BETA
+
+    def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
+        score = self.beta * np.sqrt(stats.var) - np.abs(stats.mean - level_log10)
+        w = stats.window
+        score[own_cell[0] - w.iy0, own_cell[1] - w.ix0] = -np.inf
+        return score
+
+
+class TrackingSampler(TwoStageSampler):
+    """The two-stage sampler with a search mode while the plume has not been seen (module doc).
+
+    Parameters are those of :class:`TwoStageSampler`; ``search`` turns the search mode on.
+    """
+
+    def __init__(self, params: SamplingParams, score, estimator, name: str, search: bool = True):
+        super().__init__(params, score, estimator, name)
+        self.search = search
+
+    def stage1(self, map: ProbabilisticMap, stats: CellStats, level_log10: float, own: tuple[int, int]) -> np.ndarray:
+        """The score's ranking; in search mode ``log K - dist(cell, area centre) / d_act`` instead."""
+        if not self.search or np.any(stats.mean > stats_prior(stats, map) + PLUME_SEEN_DECADES):
+            return super().stage1(map, stats, level_log10, own)
+        g, w = map.grid, stats.window
+        cy, cx = (g.ymin + g.ymax) / 2, (g.xmin + g.xmax) / 2
+        ys, xs = g.y[w.iy0:w.iy1], g.x[w.ix0:w.ix1]
+        dist = np.hypot(ys[:, None] - cy, xs[None, :] - cx)
+        score = np.log(kalman_gain(stats.precision, map.sigma2)) - dist / self.params.d_act
+        return score.ravel()
+
+
+def stats_prior(stats: CellStats, map: ProbabilisticMap) -> float:
+    """The prior mean (log10 floor) of ``stats``."""
+    return float(getattr(stats, "prior_mean", map.prior_mean))
+
+
+def _estimator(tau_s: float = math.inf, **kw):
+    """Factory ``dx -> LocalLinearEstimator`` with the given forgetting and kernel settings."""
+    return lambda dx: LocalLinearEstimator(dx, tau_s=tau_s, **kw)
+
+
+def make_linear(params: SamplingParams) -> Sampler:
+    """``linear``: the paper's variance-first stage 1 on local-linear estimates (first prototype)."""
+    from .sampler import variance_score
+
+    return TwoStageSampler(params, variance_score, _estimator(), "linear")
+
+
+def make_linear_straddle(params: SamplingParams) -> Sampler:
+    """``linear-straddle``: ``3 sigma - |mu - l|`` (own cell excluded) on local-linear estimates (second prototype)."""
+    return TwoStageSampler(params, StraddleScore(), _estimator(), "linear-straddle")
+
+
+def make_track(params: SamplingParams, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
+               name: str = "track") -> Sampler:
+    """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode."""
+    return TrackingSampler(params, CrossingScore(params.sigma2, width_m), _estimator(tau_s), name)
+
+
+#: The tracking strategies by registry name (merged into ``SAMPLERS``):
+#:
+#: - ``linear``: local-linear estimate, paper stage 1 (variance) -- estimates with direction only;
+#: - ``linear-straddle``: + the second prototype's straddle stage 1;
+#: - ``track-noage``: crossing score (K x closeness to the level), no forgetting;
+#: - ``track``: crossing score with forgetting (tau = 30 min): goes round and comes back.
+TRACKING = {
+    "linear": make_linear,
+    "linear-straddle": make_linear_straddle,
+    "track-noage": lambda p: make_track(p, math.inf, name="track-noage"),
+    "track": make_track,
+}
