@@ -29,6 +29,7 @@ it is retried on the next rerun.
 from __future__ import annotations
 
 import hashlib
+import logging
 import json
 import math
 import re
@@ -45,7 +46,7 @@ from .errors import InputError
 
 #: Name of the tidy table in a campaign folder.
 TABLE = "results.csv"
-#: Columns that describe a run (the rest of a row are its metrics).
+#: Columns that describe every run; a table has the varied fields between ``seed`` and ``status``.
 PARAM_COLUMNS = ("run_id", "scenario", "strategy", "seed", "status", "error", "folder")
 
 
@@ -275,16 +276,19 @@ def _client(workers: int, scheduler: str | None):
         return Client(scheduler), None
     if workers < 1:
         raise InputError("--workers", workers, "an integer >= 1")
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                           silence_logs=logging.WARNING)
     return Client(cluster), cluster
 
 
-def write_table(rows: list[dict], path: Path) -> Path:
-    """The tidy table (CSV), parameter columns first, rows in plan order."""
+def write_table(rows: list[dict], path: Path, params: list[str] = ()) -> Path:
+    """The tidy table (CSV), rows in plan order; columns ``run_id``, the run parameters ``params``
+    (scenario, strategy, seed, then each varied field), ``status, error, folder``, then the metrics."""
     import pandas as pd
 
     frame = pd.DataFrame(rows)
-    first = [c for c in PARAM_COLUMNS if c in frame.columns]
+    first = [c for c in ("run_id", *params, *PARAM_COLUMNS) if c in frame.columns]
+    first = list(dict.fromkeys(first))
     frame = frame[first + [c for c in frame.columns if c not in first]]
     path.parent.mkdir(parents=True, exist_ok=True)
     frame.to_csv(path, index=False)
@@ -305,7 +309,8 @@ def sweep(specs: list[RunSpec], out: Path, *, workers: int = 1, scheduler: str |
     log(f"{len(specs)} runs: {len(rows)} already done, {len(todo)} to run")
     if todo:
         rows.update(_run_on_dask(todo, workers, scheduler, log))
-    return write_table([rows[s.run_id] for s in specs], out / TABLE)
+    params = list(dict.fromkeys(k for s in specs for k in s.params))
+    return write_table([rows[s.run_id] for s in specs], out / TABLE, params)
 
 
 def _run_on_dask(todo: list[RunSpec], workers: int, scheduler: str | None, log) -> dict[str, dict]:

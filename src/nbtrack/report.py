@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .campaign import PARAM_COLUMNS
 from .errors import InputError
 
 #: The metrics summarised per level: column prefix -> (label, format).
@@ -29,8 +28,6 @@ SUMMARY_METRICS = {"f1": ("F1", "{:.3f}"), "contour_mean_m": ("contour mean m", 
                    "coverage": ("coverage", "{:.3f}")}
 #: Columns that are not group keys even though they are not metrics.
 _NOT_KEYS = {"run_id", "seed", "status", "error", "folder"}
-#: A per-level metric column ends in its level tag (``f1_1e-07``, ``coverage_2.5e-07``).
-_LEVEL_COLUMN = re.compile(r"_\d[\d.]*e[-+]\d+$")
 
 
 @dataclass(frozen=True)
@@ -85,8 +82,10 @@ def levels_of(frame) -> list[str]:
 
 
 def group_keys(frame) -> list[str]:
-    """Columns identifying a group: scenario, strategy and every varied parameter that varies."""
-    params = [c for c in frame.columns if c in PARAM_COLUMNS or ("." in c and not _LEVEL_COLUMN.search(c))]
+    """Columns identifying a group: scenario (if several), strategy and each varied field (the table's
+    columns from ``scenario`` to ``status``, seed excepted)."""
+    cols = list(frame.columns)
+    params = cols[cols.index("scenario"):cols.index("status")] if "scenario" in cols else ["strategy"]
     return [c for c in params if c not in _NOT_KEYS and (c == "strategy" or frame[c].nunique() > 1)]
 
 
