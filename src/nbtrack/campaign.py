@@ -297,28 +297,32 @@ def write_table(rows: list[dict], path: Path, params: list[str] = ()) -> Path:
 
 def sweep(specs: list[RunSpec], out: Path, *, workers: int = 1, scheduler: str | None = None,
           log: Callable[[str], None] = print) -> Path:
-    """Run the runs of ``specs`` not already done on Dask; write ``out/results.csv``; its path."""
-    rows: dict[str, dict] = {}
-    todo = []
-    for spec in specs:
-        cached = cached_row(spec)
-        if cached is None:
-            todo.append(spec)
-        else:
-            rows[spec.run_id] = cached
-    log(f"{len(specs)} runs: {len(rows)} already done, {len(todo)} to run")
-    if todo:
-        rows.update(_run_on_dask(todo, workers, scheduler, log))
+    """Run the runs of ``specs`` not already done on Dask; write ``out/results.csv``; its path.
+
+    The table lists every planned run and is rewritten after each one finishes (runs not yet done
+    have ``status = "pending"``), so an interrupted campaign still leaves a usable table.
+    """
+    rows = {s.run_id: cached_row(s) or _row(s, "pending") for s in specs}
+    todo = [s for s in specs if rows[s.run_id]["status"] == "pending"]
     params = list(dict.fromkeys(k for s in specs for k in s.params))
-    return write_table([rows[s.run_id] for s in specs], out / TABLE, params)
+    path = out / TABLE
+
+    def save() -> None:
+        write_table([rows[s.run_id] for s in specs], path, params)
+
+    log(f"{len(specs)} runs: {len(specs) - len(todo)} already done, {len(todo)} to run")
+    save()
+    for spec, row in _run_on_dask(todo, workers, scheduler, log) if todo else ():
+        rows[spec.run_id] = row
+        save()
+    return path
 
 
-def _run_on_dask(todo: list[RunSpec], workers: int, scheduler: str | None, log) -> dict[str, dict]:
-    """Submit every spec; collect rows as they finish (a lost task becomes a failed row)."""
+def _run_on_dask(todo: list[RunSpec], workers: int, scheduler: str | None, log):
+    """Submit every spec; yield ``(spec, row)`` as runs finish (a lost task becomes a failed row)."""
     from dask.distributed import as_completed
 
     client, cluster = _client(workers, scheduler)
-    rows: dict[str, dict] = {}
     try:
         futures = {client.submit(execute, spec, key=f"nbtrack-{spec.run_id}", pure=False): spec for spec in todo}
         for i, fut in enumerate(as_completed(futures), 1):
@@ -327,11 +331,10 @@ def _run_on_dask(todo: list[RunSpec], workers: int, scheduler: str | None, log) 
                 row = fut.result()
             except Exception as exc:  # noqa: BLE001 -- e.g. a worker died
                 row = _row(spec, "failed", f"{type(exc).__name__}: {exc}")
-            rows[spec.run_id] = row
             log(f"[{i}/{len(todo)}] {spec.run_id}: {row['status']}"
                 + (f" ({row['error']})" if row["error"] else f" in {row.get('campaign_wall_s', math.nan):.0f} s"))
+            yield spec, row
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
-    return rows
