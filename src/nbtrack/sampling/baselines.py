@@ -128,21 +128,26 @@ def leg_time(length: float, v_max: float, a_max: float, dwell: float) -> float:
 
 
 def lane_spacing(team: TeamContext, along: float, dwell: float, fallback: float) -> float:
-    """Lane spacing, m: the widest that lets the team sweep the area once in ``team.duration``.
+    """Lane spacing, m: about the narrowest that still lets the team sweep the area once in ``team.duration``.
 
-    The team's path length is estimated from stop-and-go legs of ``along`` m (:func:`leg_time`);
-    the spacing is capped so a strip's lanes span at most ``LANE_DCOM_SHARE * d_com`` and is at
-    least ``along``. With an unknown duration it is ``fallback``.
+    A vehicle's path length is estimated from stop-and-go legs of ``along`` m (:func:`leg_time`):
+    ``L = speed * duration``. Its path is ``H / (n s)`` lanes of width ``W`` plus joins adding up
+    to about ``H``, so ``s = W H / (n (L - H))``. The spacing is capped so a strip's lanes span at
+    most ``LANE_DCOM_SHARE * d_com`` (also when the team cannot even fly ``H``) and is at least
+    ``along``. With an unknown duration it is ``fallback``.
     """
     n, g = team.n_vehicles, team.grid
-    if math.isfinite(team.duration):
-        speed = along / leg_time(along, team.v_max, team.a_max, dwell)
-        s = (g.xmax - g.xmin) * (g.ymax - g.ymin) / (n * team.duration * speed)
-    else:
+    width, height = g.xmax - g.xmin, g.ymax - g.ymin
+    reach = team.duration * along / leg_time(along, team.v_max, team.a_max, dwell)
+    if not math.isfinite(team.duration):
         s = fallback
+    elif reach > height:
+        s = width * height / (n * (reach - height))
+    else:
+        s = math.inf
     if n > 1:
         s = min(s, LANE_DCOM_SHARE * team.d_com / (n - 1))
-    return max(s, along)
+    return max(min(s, height), along)
 
 
 def sweep_path(team: TeamContext, spacing: float, along: float) -> np.ndarray:
