@@ -117,3 +117,30 @@ def test_quick_alone_test_agrees_with_pruning():
                 hits += 1
                 assert form._component(prune(st, P), own) == [own]
     assert hits > 50
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_fast_plans_satisfy_dynamics_limits_and_conditions(forms, kind):
+    """Fast plans obey the dynamics and limits, and their binaries (implied from the
+    positions) match the conditions of eqs. 4, 7, 8; a fast plan never collides."""
+    from nbtrack.control import double_integrator_step
+
+    whole = forms[1]
+    rng = np.random.default_rng([3, KINDS.index(kind)])
+    for _ in range(4):
+        st, tg = random_situation(kind, rng, P)
+        res, _ = whole.solve(st, tg)
+        plan = whole.last_plan
+        assert res.optimal
+        for k in range(P.N):
+            np.testing.assert_allclose(double_integrator_step(plan.states[k], plan.inputs[k], P.T_s),
+                                       plan.states[k + 1], atol=1e-6)
+        assert np.all(np.hypot(*plan.inputs.reshape(-1, 2).T) <= P.a_max + 1e-6)
+        assert np.all(np.hypot(*plan.states[1:, :, 2:].reshape(-1, 2).T) <= P.v_max + 1e-6)
+        assert np.all(plan.b_col == 0)
+        # objective = q_z sum d + q_delta (violations) + q_u |u|, recomputed from the plan
+        from nbtrack.control import polygonal_norm
+        d = polygonal_norm(plan.states[:P.N, :, :2] - tg[None], P.n_gamma)
+        cost = (P.q_z * d.sum() + P.q_delta * (plan.b_com.sum() + plan.b_col.sum())
+                + P.q_u * np.abs(plan.inputs).sum())
+        assert abs(cost - res.objective) <= 1e-6 * abs(res.objective) + 1e-3

@@ -191,8 +191,9 @@ def implied_plan(model: TrackingModel, sol: np.ndarray) -> Plan:
     jj = [j for _, j in pairs(model.n)]
     w = plan.states[:-1, ii, :2] - plan.states[:-1, jj, :2]     # (N, P, 2)
     proj = w[..., :1] * s + w[..., 1:2] * c
-    b_com = (proj - model.params.d_com_face > 0).astype(float)
-    b_colg = (proj - model.params.d_col <= 0).astype(float)
+    half = 0.5 * model.params.eps  # the eps band separates the two cases (round-off aside)
+    b_com = (proj - model.params.d_com_face > half).astype(float)
+    b_colg = (proj - model.params.d_col < half).astype(float)
     return Plan(plan.states, plan.inputs, plan.d, b_com, b_colg, b_colg.min(axis=2))
 
 
