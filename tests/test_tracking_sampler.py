@@ -1,0 +1,156 @@
+"""Issue 4: the local-linear estimate, the crossing score and the tracking samplers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from nbtrack.errors import InputError
+from nbtrack.grid import Grid
+from nbtrack.mapping import ProbabilisticMap, Window
+from nbtrack.mapping.gradient import GradientStats, LocalLinearEstimator
+from nbtrack.plume import Field
+from nbtrack.sampling import SAMPLERS, SamplingParams, make_sampler
+from nbtrack.sampling.harness import HarnessConfig, fly
+from nbtrack.sampling.tracking import TRACKING, CrossingScore, crossing_distance, kalman_gain
+
+GRID = Grid.from_extent(0.0, 1000.0, 0.0, 1000.0, 10.0)
+POS = (505.0, 505.0)  # centre of cell (50, 50)
+LEVEL = 1e-7
+SLOPE = 0.004  # log10 units per m
+
+
+def planar(x, y):
+    """log10 c of a plane rising along +x (and a little along +y); the level -7 at x = 505 - 5y/4..."""
+    return -7.0 + SLOPE * (np.asarray(x) - 505.0) + 0.001 * (np.asarray(y) - 505.0)
+
+
+def planar_map(points, t=0.0, vehicle=0, m=None):
+    """A map holding noise-free samples of :func:`planar` at ``points`` (taken at time ``t`` s)."""
+    m = m if m is not None else ProbabilisticMap(GRID, vehicle, sigma2=1e-4, estimator=LocalLinearEstimator(10.0))
+    for x, y in points:
+        m.record(t, x, y, float(planar(x, y)))
+    return m
+
+
+def cells(*xy):
+    return [(5.0 + 10 * round((x - 5) / 10), 5.0 + 10 * round((y - 5) / 10)) for x, y in xy]
+
+
+def test_local_linear_estimate_recovers_a_plane_and_points_up_the_gradient():
+    pts = cells(*[(505 + dx, 505 + dy) for dx in (-40, 0, 40) for dy in (-40, 0, 40)])
+    m = planar_map(pts)
+    w = Window.around(GRID, *POS, 90.0)
+    s = m.stats(w)
+    assert isinstance(s, GradientStats)
+    xs, ys = GRID.x[w.ix0:w.ix1], GRID.y[w.iy0:w.iy1]
+    truth = planar(xs[None, :], ys[:, None])
+    # the ridge shrinks the slope a little (<= 15 % with samples +-40 m apart); 50 m beyond them, close
+    assert np.allclose(s.mean[4:15, 4:15], truth[4:15, 4:15], atol=0.05)
+    assert np.allclose(s.mean, truth, atol=0.15)
+    assert np.all(s.grad_x[4:15, 4:15] > 0.85 * SLOPE) and np.all(s.grad_x <= SLOPE * 1.01)
+    assert np.allclose(s.grad_y[4:15, 4:15], 0.001, rtol=0.2)
+    assert np.all(np.isfinite(s.var)) and np.all(s.var > 0)
+
+
+def test_estimate_without_samples_is_the_prior_and_one_sample_has_no_slope():
+    m = ProbabilisticMap(GRID, sigma2=1e-4, estimator=LocalLinearEstimator(10.0))
+    w = Window.around(GRID, *POS, 90.0)
+    s = m.stats(w)
+    assert np.all(s.mean == m.prior_mean) and np.all(np.isinf(s.var)) and np.all(s.grad_x == 0)
+    m.record(0.0, *POS, -7.0)
+    s = m.stats(w)
+    assert np.allclose(s.mean, -7.0) and np.allclose(s.grad_x, 0) and np.allclose(s.grad_y, 0)
+    far = m.stats(Window.around(GRID, 905.0, 905.0, 50.0))  # beyond the 150 m reach
+    assert np.all(np.isinf(far.var))
+
+
+def test_forgetting_regrows_the_uncertainty_of_old_samples():
+    est = LocalLinearEstimator(10.0, tau_s=600.0)
+    m = ProbabilisticMap(GRID, sigma2=1e-4, estimator=est)
+    m.record(0.0, 305.0, 505.0, -7.0)       # old sample on the left
+    m.record(1800.0, 705.0, 505.0, -7.0)    # fresh one on the right
+    s = m.stats(Window(50, 51, 0, 100))
+    old, new = s.precision[0, 30], s.precision[0, 70]
+    assert old == pytest.approx(new * math.exp(-3.0))
+    gain = kalman_gain(s.precision, 1e-4)
+    assert gain[0, 30] > 0.9 > 0.5 == pytest.approx(gain[0, 70])
+    with pytest.raises(InputError):
+        LocalLinearEstimator(10.0, tau_s=0.0)
+
+
+def test_crossing_distance_is_the_distance_to_the_estimated_contour():
+    pts = cells(*[(505 + dx, 505 + dy) for dx in (-40, 0, 40) for dy in (-40, 0, 40)])
+    s = planar_map(pts).stats(Window.around(GRID, *POS, 90.0))
+    d = crossing_distance(s, -7.0, 3e-4)
+    xs, ys = GRID.x[s.window.ix0:s.window.ix1], GRID.y[s.window.iy0:s.window.iy1]
+    true = np.abs(planar(xs[None, :], ys[:, None]) + 7.0) / math.hypot(SLOPE, 0.001)
+    assert np.allclose(d[4:15, 4:15], true[4:15, 4:15], atol=5.0)
+
+
+def test_stage1_prefers_unsampled_cells_near_the_contour():
+    """Samples on both sides of the contour (x ~ 505) and along it below y = 505: the candidates lie on
+    the contour, ahead (y > 505), where no sample has been taken yet."""
+    pts = cells(*[(x, y) for x in (445, 505, 565) for y in (385, 445, 505)])
+    m = planar_map(pts)
+    sampler = make_sampler("track")
+    prop = sampler.select(m, POS, LEVEL, np.random.default_rng(0))
+    w = prop.stats.window
+    cy, cx = np.divmod(prop.candidates, w.shape[1])
+    x = GRID.x[w.ix0 + cx]
+    y = GRID.y[w.iy0 + cy]
+    contour_x = 505.0 - 0.25 * (y - 505.0)   # where planar(x, y) = -7
+    assert np.all(np.abs(x - contour_x) <= 30.0)
+    assert np.all(y > 545.0)
+    assert abs(float(planar(prop.x, prop.y)) + 7.0) <= 0.1
+
+
+def test_paper_stage1_on_the_same_map_does_not_prefer_the_contour():
+    pts = cells(*[(x, y) for x in (445, 505, 565) for y in (385, 445, 505)])
+    prop = make_sampler("linear").select(planar_map(pts), POS, LEVEL, np.random.default_rng(0))
+    w = prop.stats.window
+    cy, cx = np.divmod(prop.candidates, w.shape[1])
+    contour_x = 505.0 - 0.25 * (GRID.y[w.iy0 + cy] - 505.0)
+    assert np.any(np.abs(GRID.x[w.ix0 + cx] - contour_x) > 30.0)
+
+
+def test_teammates_fresh_samples_send_the_vehicle_the_other_way():
+    """A stretch of contour just sampled by vehicle 1 (to the north) makes vehicle 0 go south."""
+    m = planar_map(cells((445, 505), (505, 505), (565, 505)))
+    mate = planar_map(cells(*[(505 - 0.25 * dy, 505 + dy) for dy in (40, 80, 120)]), vehicle=1, t=10.0)
+    m.merge(mate)
+    votes = [make_sampler("track").propose(m, POS, LEVEL, np.random.default_rng(s))[1] for s in range(5)]
+    assert all(y < 505.0 for y in votes)
+
+
+def test_search_mode_heads_for_the_work_area_centre():
+    m = ProbabilisticMap(GRID, sigma2=1e-4, estimator=LocalLinearEstimator(10.0))
+    m.record(0.0, 105.0, 105.0, -12.0)   # floor: nothing known about the plume
+    x, y = make_sampler("track").propose(m, (105.0, 105.0), LEVEL, np.random.default_rng(0))
+    assert x > 150.0 and y > 150.0
+
+
+def circle_field(radius=250.0):
+    """A round plume: log10 c = -5 at the centre, the level 1e-7 on a circle of ``radius`` m."""
+    g = Grid.from_extent(0.0, 1500.0, 0.0, 1500.0, 10.0)
+    xx, yy = np.meshgrid(g.x, g.y)
+    r = np.hypot(xx - 750.0, yy - 750.0)
+    return Field(g, 10.0 ** (-5.0 - 2.0 * (r / radius) ** 2), "test circle")
+
+
+def test_track_holds_and_circles_a_small_contour():
+    field = circle_field()
+    config = HarnessConfig(hours=0.5, samplers=("track",))
+    f = fly(field, make_sampler("track"), LEVEL, (1000.0, 750.0), 0, config, "on")
+    assert f.on_level[40:].mean() >= 0.9  # after ~40 samples learning the (steep: +-16 m band) slope
+    ang = np.unwrap(np.arctan2(f.sample_xy[:, 1] - 750.0, f.sample_xy[:, 0] - 750.0))
+    assert abs(ang[-1] - ang[0]) > 4 * math.pi  # went round at least twice
+
+
+def test_registry_names_and_paper_unchanged():
+    assert set(TRACKING) <= set(SAMPLERS)
+    for name in TRACKING:
+        assert make_sampler(name).name == name
+    assert make_sampler("paper").estimator_for(ProbabilisticMap(GRID)).__class__.__name__ == "ImpactAreaEstimator"
+    assert isinstance(CrossingScore(1e-4), CrossingScore)
+    assert SamplingParams() == SamplingParams()
