@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from nbtrack import metrics
 from nbtrack.errors import InputError
 from nbtrack.grid import Grid
 from nbtrack.mapping import ProbabilisticMap, Window
@@ -143,8 +144,8 @@ def test_track_holds_and_circles_a_small_contour():
     config = HarnessConfig(hours=0.5, samplers=("track",))
     f = fly(field, make_sampler("track"), LEVEL, (1000.0, 750.0), 0, config, "on")
     assert f.on_level[40:].mean() >= 0.9  # after ~40 samples learning the (steep: +-16 m band) slope
-    ang = np.unwrap(np.arctan2(f.sample_xy[:, 1] - 750.0, f.sample_xy[:, 0] - 750.0))
-    assert abs(ang[-1] - ang[0]) > 4 * math.pi  # went round at least twice
+    contour = metrics.contour_points(field.log10(), field.grid, -7.0, 10.0)
+    assert metrics.coverage(contour, f.sample_xy[-100:]) >= 0.95  # the last 100 samples: all round
 
 
 def test_registry_names_and_paper_unchanged():
@@ -154,3 +155,15 @@ def test_registry_names_and_paper_unchanged():
     assert make_sampler("paper").estimator_for(ProbabilisticMap(GRID)).__class__.__name__ == "ImpactAreaEstimator"
     assert isinstance(CrossingScore(1e-4), CrossingScore)
     assert SamplingParams() == SamplingParams()
+
+
+def test_freshness_is_the_latest_visit_not_the_count():
+    est = LocalLinearEstimator(10.0, tau_s=600.0)
+    m = ProbabilisticMap(GRID, sigma2=1e-4, estimator=est)
+    for k in range(5):
+        m.record(0.0 + k, 305.0, 505.0, -7.0)   # visited five times, long ago
+    m.record(1800.0, 705.0, 505.0, -7.0)        # once, just now
+    s = m.stats(Window(50, 51, 0, 100))
+    assert s.freshness[0, 70] == pytest.approx(1.0)
+    assert s.freshness[0, 30] == pytest.approx(math.exp(-(1800.0 - 4.0) / 600.0))
+    assert s.precision[0, 30] > s.precision[0, 70] * math.exp(-3.0) * 4  # the gain counts all five

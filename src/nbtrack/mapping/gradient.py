@@ -19,7 +19,8 @@ the kernel weights as impact-area weights and an optional forgetting of old samp
     P_c = sum_i k_i(c) a_i / sigma^2,   a_i = exp(-(t_now - t_i) / tau),   var_c = 1 / P_c
 
 with ``t_now`` the newest sample time the query sees (the vehicle's own latest sample lies at
-the centre of its action area). Forgetting makes a stretch of contour uncertain again as it
+the centre of its action area). ``freshness_c = max_i k_i(c) a_i`` is the kernel weight of the
+nearest recent sample: how recently the cell's neighbourhood was last visited. Forgetting makes a stretch of contour uncertain again as it
 ages, so a tracking vehicle comes back to it (issue 4, "staying on the contour").
 
 All sums are separable in the cell offsets (the Gaussian factorises), so a query is a dozen
@@ -53,6 +54,8 @@ class GradientStats(CellStats):
     grad_x: np.ndarray = None
     grad_y: np.ndarray = None
     prior_mean: float = -12.0
+    #: ``max_i k_i(c) a_i`` per cell: 1 on a fresh sample, 0 where no (recent) sample is near.
+    freshness: np.ndarray = None
 
     @property
     def grad_norm(self) -> np.ndarray:
@@ -100,7 +103,8 @@ class LocalLinearEstimator:
         if len(samples) == 0:
             zero = np.zeros(window.shape)
             base = stats_from_information(window, zero, zero, prior_mean)
-            return GradientStats(base.window, base.mean, base.var, base.precision, zero, zero.copy(), prior_mean)
+            return GradientStats(base.window, base.mean, base.var, base.precision, zero, zero.copy(), prior_mean,
+                                 zero.copy())
         a, _ = _factor_rows(self._f, window.iy, samples.iy, self.reach)  # (3, K, rows): y moments 0,1,2
         b, _ = _factor_rows(self._f, window.ix, samples.ix, self.reach)  # (3, K, cols): x moments 0,1,2
         z = samples.z[:, None]
@@ -110,12 +114,14 @@ class LocalLinearEstimator:
         sz, szx, szy = az.T @ b[0], az.T @ b[1], (a[1] * z).T @ b[0]
         mean, gx, gy, known = _plane(s0, sx, sy, sxx, syy, sxy, sz, szx, szy, self.ridge * self.length_m**2)
         mean = np.where(known, np.maximum(mean, prior_mean), prior_mean)  # no estimate below the floor
-        aged = (a[0] * self._age_weights(samples.t)[:, None]).T @ b[0]
+        age_a = a[0] * self._age_weights(samples.t)[:, None]
+        aged = age_a.T @ b[0]
+        fresh = np.max(age_a[:, :, None] * b[0][:, None, :], axis=0)  # (rows, cols)
         precision = np.where(known, aged, 0.0) / sigma2
         with np.errstate(divide="ignore"):
             var = np.where(precision > 0, 1.0 / np.where(precision > 0, precision, 1.0), np.inf)
         return GradientStats(window, mean, var, precision, np.where(known, gx, 0.0), np.where(known, gy, 0.0),
-                             prior_mean)
+                             prior_mean, fresh)
 
     def _age_weights(self, t: np.ndarray) -> np.ndarray:
         """a_i = exp(-(t_now - t_i) / tau), t_now the newest of ``t`` (1 everywhere if tau = inf)."""

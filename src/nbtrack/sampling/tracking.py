@@ -7,17 +7,19 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   (a local plane per cell), so estimates extrapolate into unsampled cells;
 - stage 1 ranks by *uncertainty about the level crossing* (:class:`CrossingScore`)::
 
-      score_c = log K_c - 1/2 (delta_c / w)^2,     K_c = var_c / (var_c + sigma^2)
-      delta_c = |mu_c - l| / max(|g_c|, g_min)
+      score_c = log U_c - 1/2 (delta_c / w)^2,     delta_c = |mu_c - l| / max(|g_c|, g_min)
 
-  ``K_c`` is the Kalman gain a new sample would get in the cell (1 where nothing is known, 1/2
-  on a fresh sample; it regrows as the samples age when the estimator forgets), i.e. the share
-  of the cell's uncertainty a sample would remove. ``delta_c`` is the estimated distance (m) from
+  ``U_c`` is the cell's uncertainty on a 0..1 scale. Default (``track``): ``1 - freshness_c``,
+  with ``freshness_c = max_i k_i(c) exp(-age_i / tau)`` the kernel weight of the nearest recent
+  sample -- "how long since this stretch was last visited". Option (``track-gain``,
+  ``track-noage``): the Kalman gain ``K_c = var_c / (var_c + sigma^2)`` a new sample would get
+  (1 where nothing is known, 1/2 on one fresh sample; the share of the cell's variance a sample
+  would remove), which sums all visits rather than taking the latest. ``delta_c`` is the estimated distance (m) from
   the cell to the level's crossing along the local gradient, and ``exp(-delta^2 / 2w^2)`` the
-  weight of "the contour runs through here". The product is the variance weighted by closeness
-  to the level. A vehicle on its contour therefore picks the unsampled contour ahead of it (the
-  stretch behind has small K) and goes round; with forgetting it comes back on the next lap.
-  Samples of teammates lower K as well, so vehicles on one level avoid each other's fresh
+  weight of "the contour runs through here". The product is the uncertainty weighted by
+  closeness to the level. A vehicle on its contour therefore picks the unsampled contour ahead of
+  it (the stretch behind has small U) and goes round; with forgetting it comes back on the next
+  lap. Samples of teammates lower U as well, so vehicles on one level avoid each other's fresh
   stretches.
 - search: while no sample in reach is above the floor (nothing known about the plume), stage 1
   is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
@@ -39,14 +41,16 @@ from .params import SamplingParams
 from .sampler import Sampler, TwoStageSampler
 
 #: Closeness width w of the crossing score, m.
-DEFAULT_WIDTH_M = 30.0
-#: Smallest gradient magnitude used for delta, log10 units per m (~3x the noise slope of two
-#: samples 100 m apart with sigma = 0.01).
-DEFAULT_G_MIN = 3e-4
+DEFAULT_WIDTH_M = 20.0
+#: Smallest gradient magnitude used for delta, log10 units per m (~7x the noise slope of two
+#: samples 100 m apart with sigma = 0.01; the default plume's 1e-7 contour has ~1e-3 and more).
+DEFAULT_G_MIN = 1e-3
 #: Forgetting time constant of the default tracker, s.
 DEFAULT_TAU_S = 1800.0
 #: A sample counts as "seeing the plume" when it is this far above the floor, log10 units.
 PLUME_SEEN_DECADES = 0.5
+#: Floor of the recency uncertainty ``1 - freshness`` (a just-sampled cell), so its log is finite.
+MIN_UNCERTAINTY = 0.02
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
 
@@ -74,10 +78,18 @@ class CrossingScore:
     sigma2: float
     width_m: float = DEFAULT_WIDTH_M
     g_min: float = DEFAULT_G_MIN
+    recency: bool = False
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
+        """Score per cell of ``stats.window`` (higher is better)."""
         delta = crossing_distance(stats, level_log10, self.g_min)
-        return np.log(kalman_gain(stats.precision, self.sigma2)) - 0.5 * (delta / self.width_m) ** 2
+        return np.log(self.uncertainty(stats)) - 0.5 * (delta / self.width_m) ** 2
+
+    def uncertainty(self, stats: CellStats) -> np.ndarray:
+        """K (Kalman gain) or, with ``recency``, ``1 - freshness`` (floored at :data:`MIN_UNCERTAINTY`)."""
+        if self.recency and getattr(stats, "freshness", None) is not None:
+            return np.maximum(1.0 - stats.freshness, MIN_UNCERTAINTY)
+        return kalman_gain(stats.precision, self.sigma2)
 
 
 @dataclass(frozen=True)
@@ -120,9 +132,13 @@ def stats_prior(stats: CellStats, map: ProbabilisticMap) -> float:
     return float(getattr(stats, "prior_mean", map.prior_mean))
 
 
-def _estimator(tau_s: float = math.inf, **kw):
+#: Kernel length scale of the trackers' local-linear estimate, m (tuned on seeds 0-4: 35 m).
+TRACK_LENGTH_M = 35.0
+
+
+def _estimator(tau_s: float = math.inf, length_m: float = TRACK_LENGTH_M, **kw):
     """Factory ``dx -> LocalLinearEstimator`` with the given forgetting and kernel settings."""
-    return lambda dx: LocalLinearEstimator(dx, tau_s=tau_s, **kw)
+    return lambda dx: LocalLinearEstimator(dx, length_m=length_m, tau_s=tau_s, **kw)
 
 
 def make_linear(params: SamplingParams) -> Sampler:
@@ -138,20 +154,24 @@ def make_linear_straddle(params: SamplingParams) -> Sampler:
 
 
 def make_track(params: SamplingParams, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
-               name: str = "track") -> Sampler:
+               recency: bool = True, name: str = "track") -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode."""
-    return TrackingSampler(params, CrossingScore(params.sigma2, width_m), _estimator(tau_s), name)
+    score = CrossingScore(params.sigma2, width_m, recency=recency)
+    return TrackingSampler(params, score, _estimator(tau_s), name)
 
 
 #: The tracking strategies by registry name (merged into ``SAMPLERS``):
 #:
 #: - ``linear``: local-linear estimate, paper stage 1 (variance) -- estimates with direction only;
 #: - ``linear-straddle``: + the second prototype's straddle stage 1;
-#: - ``track-noage``: crossing score (K x closeness to the level), no forgetting;
-#: - ``track``: crossing score with forgetting (tau = 30 min): goes round and comes back.
+#: - ``track-noage``: crossing score with the Kalman gain K as uncertainty, no forgetting;
+#: - ``track-gain``: the same with forgetting (tau = 30 min);
+#: - ``track`` (the default): uncertainty ``1 - freshness`` (how recently the neighbourhood was
+#:   last visited, forgetting tau = 30 min): goes round and comes back.
 TRACKING = {
     "linear": make_linear,
     "linear-straddle": make_linear_straddle,
-    "track-noage": lambda p: make_track(p, math.inf, name="track-noage"),
+    "track-noage": lambda p: make_track(p, math.inf, recency=False, name="track-noage"),
+    "track-gain": lambda p: make_track(p, recency=False, name="track-gain"),
     "track": make_track,
 }
