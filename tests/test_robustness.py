@@ -1,0 +1,379 @@
+"""Issue 9: validation, solver faults, vehicle loss, lost messages, checkpoints and resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nbtrack import cli, scenario, sim
+from nbtrack.control import formulation
+from nbtrack.control.highs import SolveResult
+from nbtrack.errors import InputError
+from nbtrack.plume import Field, write_field
+from nbtrack.sim import checkpoint, faults
+from test_sim import small_field
+
+#: metrics that measure wall time, not the run: allowed to differ between two identical runs
+WALL_FIELDS = {"wall_s", "realtime_factor"}
+TIMING_FIELDS = {"median_ms", "p95_ms", "p99_ms", "max_ms"}
+
+
+def two(seconds=120, formulation_="fast", **kw) -> scenario.Scenario:
+    """Two vehicles ~900 m apart in the small field, the fast MILP (cheap, mostly uncoupled steps).
+
+    A solve that hits its wall-clock time limit depends on the machine's load, so runs compared
+    for identity get a generous limit (30 s) and uncoupled, cheap steps.
+    """
+    data = {
+        "duration": seconds, "seed": 5,
+        "vehicles": [{"start": [-800, 700], "level": 1e-6}, {"start": [-300, 1450], "level": 1e-5}],
+        "control": {"formulation": formulation_, "time_limit": 30.0}, "output": {"progress": False}, **kw,
+    }
+    return scenario.from_dict(data)
+
+
+def same_metrics(a: dict, b: dict) -> None:
+    """Equal metrics except wall-time figures."""
+    a, b = dict(a), dict(b)
+    for key in WALL_FIELDS:
+        a.pop(key), b.pop(key)
+    ma, mb = a.pop("mpc"), b.pop("mpc")
+    assert {k: v for k, v in ma.items() if k not in TIMING_FIELDS} == {k: v for k, v in mb.items() if k not in TIMING_FIELDS}
+    assert a == b
+
+
+def same_folders(x: Path, y: Path) -> None:
+    for name in ("samples.csv", "trajectories.csv", "faults.json", "config.toml"):
+        assert (x / name).read_bytes() == (y / name).read_bytes(), name
+    same_metrics(json.loads((x / "metrics.json").read_text()), json.loads((y / "metrics.json").read_text()))
+
+
+# --- 1. validation -------------------------------------------------------------------
+def base() -> dict:
+    return {"vehicles": [{"start": [100.0, 100.0], "level": 1e-7}, {"start": [160.0, 100.0], "level": 1e-6}]}
+
+
+@pytest.mark.parametrize("change, field", [
+    ({"duration": float("inf")}, "duration"),
+    ({"seed": 1.5}, "seed"),
+    ({"comm_range": float("nan")}, "comm_range"),
+    ({"name": "../escape"}, "name"),
+    ({"sampling": {"strategy": "nope"}}, "sampling.strategy"),
+    ({"sampling": {"dwell": 25.0}}, "sampling.dwell"),
+    ({"control": {"formulation": "gurobi"}}, "control.formulation"),
+    ({"control": {"d_col": 3500.0}}, "control.d_col"),
+    ({"vehicles": [{"start": [0, 0], "level": 1e-13}]}, "vehicles[0].level"),
+    ({"vehicles": [{"start": [0, 0], "level": 1e-6}, {"start": [5, 0], "level": 1e-6}]}, "vehicles[1].start"),
+    ({"vehicles": [{"start": [0, 0, 0], "level": 1e-6}]}, "vehicles[0].start"),
+    ({"output": {"snapshot_hours": [-1.0]}}, "output.snapshot_hours[0]"),
+    ({"output": {"metrics_interval": 0.5}}, "output.metrics_interval"),
+    ({"output": {"checkpoint_minutes": -1}}, "output.checkpoint_minutes"),
+    ({"faults": {"message_drop": 1.0}}, "faults.message_drop"),
+    ({"faults": {"vehicle_loss": [{"vehicle": 2, "at": 10}]}}, "faults.vehicle_loss[0].vehicle"),
+    ({"faults": {"vehicle_loss": [{"vehicle": 0, "at": 10}, {"vehicle": 0, "at": 20}]}},
+     "faults.vehicle_loss[1].vehicle"),
+    ({"faults": {"vehicle_loss": [{"vehicle": 0, "when": 10}]}}, "faults.vehicle_loss[0].at"),
+    ({"faults": {"outages": [{"start": 50, "end": 10}]}}, "faults.outages[0].end"),
+    ({"faults": {"outages": [{"start": 0, "end": 10, "vehicles": [7]}]}}, "faults.outages[0].vehicles"),
+])
+def test_bad_scenarios_name_field_value_and_allowed(change, field):
+    with pytest.raises(InputError) as info:
+        scenario.from_dict({**base(), **change})
+    assert info.value.field == field
+    assert field in str(info.value) and "expected" in str(info.value)
+
+
+def test_cli_bad_input_exit_2_one_line_and_debug_traceback(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[vehicles]]\nstart = [0.0, 0.0]\nlevel = 1e-6\n[control]\nd_col = 5000.0\n')
+    assert cli.main(["run", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "control.d_col" in err[0] and "Traceback" not in err[0]
+    with pytest.raises(InputError):
+        cli.main(["--debug", "run", str(bad)])
+    # a start outside the plume's area (sim.loop.check_fits), from the CLI
+    hill = tmp_path / "hill.nc"
+    write_field(small_field(), hill)
+    far = tmp_path / "far.toml"
+    far.write_text('duration = 5.0\n[[vehicles]]\nstart = [9000.0, 9000.0]\nlevel = 1e-6\n')
+    assert cli.main(["run", str(far), "--plume", str(hill), "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    assert "vehicles[0].start" in capsys.readouterr().err
+
+
+# --- 2. solver faults ---------------------------------------------------------------------
+def test_time_limit_too_small_brakes_every_step_and_is_logged(tmp_path):
+    res = sim.run(two(6, control={"time_limit": 1e-9, "formulation": "paper"}), small_field(),
+                  out=tmp_path / "r")
+    m = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert m["steps"] == 6 and m["mpc"]["fallbacks"] == m["mpc"]["solves"] == 12
+    log = json.loads((tmp_path / "r" / "faults.json").read_text())
+    assert log["fallbacks"] == 12 and len(log["fallback_log"]) == 12
+    first = log["fallback_log"][0]
+    assert first["reason"].startswith("brake") and "time_limit" in first["reason"]
+    assert np.shape(first["state"]) == (2, 4) and np.shape(first["targets"]) == (2, 2)
+    assert res.metrics["min_pair_distance_m"] >= 20
+
+
+def test_impossible_state_falls_back_and_the_run_goes_on():
+    m = sim.Mission(two(30), small_field())
+    m.state[0, 2:] = [45.0, 0.0]  # 4.5 v_max: no admissible plan exists
+    for _ in range(5):
+        m.step()
+    reasons = [e["reason"] for e in m.record.fallback_log if e["vehicle"] == 0]
+    assert reasons and reasons[0].startswith("brake")
+    assert np.hypot(*m.state[0, 2:]) < 45.0 - 4 * 2.9  # braked within the limits, step after step
+    assert m.record.done == 5
+
+
+def test_failed_solve_uses_the_shifted_plan_then_brakes(monkeypatch):
+    m = sim.Mission(two(60, formulation_="paper"), small_field())
+    for _ in range(3):
+        m.step()
+    original = formulation.PaperFormulation.solve
+
+    def failing(self, states, targets, own=0):
+        return SolveResult("error: injected", False, float("nan"), None, 0.0), None
+
+    monkeypatch.setattr(formulation.PaperFormulation, "solve", failing)
+    for _ in range(6):
+        m.step()
+    monkeypatch.setattr(formulation.PaperFormulation, "solve", original)
+    m.step()
+    reasons = [e["reason"] for e in m.record.fallback_log if e["vehicle"] == 0]
+    n = m.scenario.control.horizon
+    assert reasons[: n - 1] == ["shifted plan (error: injected)"] * (n - 1)
+    assert reasons[n - 1:] == ["brake (error: injected)"] * (6 - n + 1)
+    assert m.record.fallbacks == 12 and m.record.done == 10
+
+
+# --- 3. vehicle loss and communication faults ----------------------------------------------
+def test_vehicle_loss_without_reassignment(tmp_path):
+    scn = two(90, faults={"vehicle_loss": [{"vehicle": 1, "at": 30}]})
+    res = sim.run(scn, small_field(), out=tmp_path / "r")
+    rec = res.record
+    assert np.isnan(rec.trajectory[30:90, 1]).all() and np.isfinite(rec.trajectory[:30, 1, :6]).all()
+    assert all(r[0] < 30 for r in rec.samples if r[1] == 1)
+    assert any(r[0] > 30 for r in rec.samples if r[1] == 0)
+    assert all(r[6] == 1e-6 for r in rec.samples if r[1] == 0)
+    assert len(rec.solve_seconds) == 2 * 30 + 60  # the lost vehicle solves nothing
+    ev = json.loads((tmp_path / "r" / "faults.json").read_text())["events"]
+    assert ev == [{"t": 30.0, "event": "vehicle_lost", "vehicle": 1, "position": ev[0]["position"],
+                   "level": 1e-5, "reassigned_to": None}]
+    assert res.metrics["faults"]["vehicles_lost"] == 1
+    assert rec.connected[:90].all()  # one vehicle left: trivially connected
+
+
+def test_vehicle_loss_with_reassignment_hands_the_level_over():
+    scn = two(90, faults={"vehicle_loss": [{"vehicle": 1, "at": 30, "reassign": True}]})
+    rec = sim.run(scn, small_field()).record
+    levels = {r[6] for r in rec.samples if r[1] == 0 and r[0] > 30}
+    assert levels == {1e-5}
+    assert rec.events[0]["reassigned_to"] == 0 and rec.events[0]["taker_previous_level"] == 1e-6
+
+
+def test_taker_is_the_nearest_spare():
+    pos = np.array([[0.0, 0.0], [100.0, 0.0], [300.0, 0.0], [50.0, 0.0]])
+    alive = np.array([True, True, False, True])
+    levels = np.array([1e-6, 1e-6, 1e-5, 1e-7])
+    assert faults.pick_taker(2, pos, alive, levels) == 1  # 3 is nearer, but the only 1e-7 tracker
+    assert faults.pick_taker(2, pos, alive, np.array([1e-6, 1e-7, 1e-5, 1e-6])) == 3  # nearest spare
+    assert faults.pick_taker(2, pos, alive, np.array([1e-6, 1e-7, 1e-5, 1e-8])) == 1  # no spare: nearest
+    assert faults.pick_taker(0, pos, np.array([True, False, False, False]), levels) is None
+
+
+def test_inactive_fault_machinery_changes_nothing():
+    """Outages that never happen take the fault path of phase 2, yet give the same run."""
+    fld = small_field()
+    plain = sim.run(two(60), fld).record
+    later = sim.run(two(60, faults={"outages": [{"start": 500, "end": 600}]}), fld).record
+    assert plain.samples == later.samples
+    np.testing.assert_array_equal(plain.trajectory[:60], later.trajectory[:60])
+
+
+def test_drops_and_outage_resynchronise_every_sample():
+    scn = two(150, faults={"message_drop": 0.5, "outages": [{"start": 20, "end": 90}]})
+    m = sim.Mission(scn, small_field())
+    apart = False
+    while m.k < scn.steps:
+        m.step()
+        apart |= m.maps[0].ids != m.maps[1].ids
+    assert apart and m.record.comm["links_in_outage"] == 70 and m.record.comm["links_dropped"] > 10
+    m.exchange.share_components([[0, 1]])  # contact (re)established
+    taken = {(int(r[1]), r[0]) for r in m.record.samples}
+    for mp in m.maps:
+        held = {(int(v), t) for v, t in zip(mp.column("vehicle"), mp.column("t"))}
+        assert held == taken and len(mp) == len(taken)  # nothing lost, nothing twice
+
+
+# --- 4. checkpoints and resume -------------------------------------------------------------
+FAULTY = {"message_drop": 0.3, "outages": [{"start": 100, "end": 160}],
+          "vehicle_loss": [{"vehicle": 1, "at": 420, "reassign": True}]}
+
+
+def test_resume_is_identical_to_an_uninterrupted_run(tmp_path):
+    """10 simulated minutes straight vs 5 + stop + resume 5, faults included."""
+    fld = small_field()
+    scn = two(600, output={"progress": False, "checkpoint_minutes": 5}, faults=FAULTY)
+    sim.run(scn, fld, out=tmp_path / "straight")
+    part = sim.run(scn, fld, out=tmp_path / "split", steps=300)
+    assert part.metrics["stopped_at_step"] == 300
+    meta, _ = checkpoint.load(tmp_path / "split" / checkpoint.FILENAME)
+    assert meta["k"] == 300
+    res = sim.resume(tmp_path / "split", fld)
+    assert res.metrics["steps"] == 600 and "stopped_at_step" not in res.metrics
+    same_folders(tmp_path / "straight", tmp_path / "split")
+
+
+def test_resume_paper_formulation(tmp_path):
+    fld = small_field()
+    scn = two(40, formulation_="paper", output={"progress": False, "checkpoint_minutes": 1 / 3})
+    a = sim.run(scn, fld, out=tmp_path / "a")
+    sim.run(scn, fld, out=tmp_path / "b", steps=20)
+    sim.resume(tmp_path / "b", fld)
+    same_folders(tmp_path / "a", tmp_path / "b")
+
+
+def test_ctrl_c_writes_checkpoint_and_partial_results(tmp_path, monkeypatch):
+    fld = small_field()
+    scn = two(200, formulation_="paper", output={"progress": False})
+    step = sim.Mission.step
+
+    def step_then_ctrl_c(self):
+        step(self)
+        if self.k == 20:
+            signal.raise_signal(signal.SIGINT)
+
+    monkeypatch.setattr(sim.Mission, "step", step_then_ctrl_c)
+    with pytest.raises(sim.RunInterrupted) as info:
+        sim.run(scn, fld, out=tmp_path / "r")
+    assert info.value.result.metrics["stopped_at_step"] == 20
+    assert json.loads((tmp_path / "r" / "metrics.json").read_text())["steps"] == 20
+    assert checkpoint.load(tmp_path / "r" / checkpoint.FILENAME)[0]["k"] == 20
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    monkeypatch.setattr(sim.Mission, "step", step)
+    res = sim.resume(tmp_path / "r", fld, steps=40)
+    whole = sim.run(scn, fld, steps=40)
+    # the paper formulation does not depend on solver warm starts: identical after resume
+    assert res.record.samples == whole.record.samples
+    np.testing.assert_array_equal(res.record.trajectory[:40], whole.record.trajectory[:40])
+
+
+def test_cli_ctrl_c_exit_130_and_resume(tmp_path, monkeypatch, capsys):
+    step = sim.Mission.step
+
+    def step_then_ctrl_c(self):
+        step(self)
+        if self.k == 10:
+            signal.raise_signal(signal.SIGINT)
+
+    path = tmp_path / "s.toml"
+    path.write_text(scenario.dumps(two(20)))
+    hill = tmp_path / "hill.nc"
+    write_field(small_field(), hill)
+    monkeypatch.setattr(sim.Mission, "step", step_then_ctrl_c)
+    out = tmp_path / "r"
+    assert cli.main(["run", str(path), "--plume", str(hill), "--out", str(out), "--quiet"]) == 130
+    assert f"--resume {out}" in capsys.readouterr().err
+    monkeypatch.setattr(sim.Mission, "step", step)
+    assert cli.main(["run", "--resume", str(out), "--quiet"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["steps"] == 20
+    assert cli.main(["run", str(path), "--resume", str(out)]) == 2
+
+
+KILLED_RUN = """
+import sys, time
+sys.path.insert(0, {tests!r})
+from test_sim import small_field
+from nbtrack import scenario, sim
+step = sim.Mission.step
+def slow(self):
+    step(self)
+    time.sleep(0.01)
+sim.Mission.step = slow
+sim.run(scenario.load({scn!r}), small_field(), out={out!r})
+"""
+
+
+def test_sigkill_then_resume_is_identical(tmp_path):
+    fld = small_field()
+    scn = two(90, formulation_="paper", output={"progress": False, "checkpoint_minutes": 0.25})
+    (tmp_path / "s.toml").write_text(scenario.dumps(scn))
+    out = tmp_path / "killed"
+    code = KILLED_RUN.format(tests=str(Path(__file__).parent), scn=str(tmp_path / "s.toml"), out=str(out))
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / checkpoint.FILENAME).exists() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert not (out / "metrics.json").exists()  # killed mid-run: no results yet
+    assert checkpoint.load(out / checkpoint.FILENAME)[0]["k"] < 90
+    sim.resume(out, fld)
+    sim.run(scn, fld, out=tmp_path / "straight")
+    same_folders(tmp_path / "straight", out)
+
+
+def test_corrupted_foreign_and_mismatched_checkpoints(tmp_path):
+    fld = small_field()
+    sim.run(two(20, output={"progress": False, "checkpoint_minutes": 0.25}), fld, out=tmp_path / "r", steps=10)
+    good = (tmp_path / "r" / checkpoint.FILENAME).read_bytes()
+    cases = {
+        "truncated": good[: len(good) // 2],
+        "text": b"not a checkpoint at all",
+        "flipped": good[:2000] + bytes([good[2000] ^ 0xFF]) + good[2001:],
+    }
+    for name, blob in cases.items():
+        d = tmp_path / name
+        d.mkdir()
+        (d / checkpoint.FILENAME).write_bytes(blob)
+        with pytest.raises(InputError, match="checkpoint"):
+            sim.resume(d, fld)
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    np.savez(foreign / checkpoint.FILENAME, x=np.arange(3))
+    with pytest.raises(InputError, match="checkpoint"):
+        sim.resume(foreign, fld)
+    hill = small_field()
+    values = hill.values.copy()
+    values[0, 0] *= 2
+    other = Field(hill.grid, values)
+    with pytest.raises(InputError, match="plume"):
+        sim.resume(tmp_path / "r", other)
+    with pytest.raises(InputError, match="checkpoint"):
+        sim.resume(tmp_path / "nowhere", fld)
+    assert cli.main(["run", "--resume", str(tmp_path / "text"), "--quiet"]) == 2
+
+
+def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
+    path = tmp_path / checkpoint.FILENAME
+    checkpoint.save(path, {"k": 1}, {"a": np.arange(4)})
+    before = path.read_bytes()
+
+    def torn(fh, **arrays):
+        fh.write(b"PK\x03\x04 half a zip")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez", torn)
+    with pytest.raises(OSError):
+        checkpoint.save(path, {"k": 2}, {"a": np.arange(5)})
+    assert path.read_bytes() == before
+    meta, arrays = checkpoint.load(path)
+    assert meta["k"] == 1 and arrays["a"].tolist() == [0, 1, 2, 3]
+
+
+def test_checkpoint_holds_no_pickle(tmp_path):
+    sim.run(two(20, output={"progress": False, "checkpoint_minutes": 0.25}), small_field(), out=tmp_path / "r")
+    with np.load(tmp_path / "r" / checkpoint.FILENAME, allow_pickle=False) as z:
+        assert all(z[k].dtype != object for k in z.files)
+        meta = json.loads(bytes(z["__meta__"]))
+    assert meta["format"] == "nbtrack-checkpoint" and meta["version"] == 1 and meta["k"] == 20
+    assert not any(p.name.endswith(".tmp") for p in (tmp_path / "r").iterdir())
