@@ -343,7 +343,7 @@ def _fly(mission: Mission, out: str | Path | None, progress: bool | None, steps:
                                     f"on-level={mission.on_level_now():.2f}", refresh=False)
                 bar.update(k - bar.n)
     interrupted = stop.is_set() and mission.k < total
-    if out is not None and saved_at != mission.k and (interrupted or mission.k < scn.steps):
+    if out is not None and saved_at != mission.k and (interrupted or mission.k < scn.steps or every is not None):
         _save(mission, out, start)
     mission.wall_s += time.perf_counter() - start
     result = _evaluate(mission, out)
