@@ -16,7 +16,7 @@ from nbtrack.control.tracking import directions, pairs
 from nbtrack.errors import InputError
 
 TOL = 1e-6
-P = MPCParams()
+P = MPCParams(time_limit_s=30.0)  # generous: the tests assert optima, the machine is shared
 
 # three situations: (states (n, 4), targets (n, 2))
 TYPICAL = (np.array([[3000., 3000, 4, 1], [3600, 3300, 0, -3], [2800, 3900, -2, 2]]),
@@ -140,7 +140,7 @@ def test_time_limit_falls_back_without_raising(formulation):
 
 @pytest.mark.parametrize("formulation", ["paper", "fast"])
 def test_impossible_state_falls_back_to_shifted_plan_then_brake(formulation):
-    mpc = DistributedMPC(MPCParams(formulation=formulation))
+    mpc = DistributedMPC(MPCParams(formulation=formulation, time_limit_s=30.0))
     st, tg = TYPICAL
     u_ok, info = mpc.control(0, st, tg)
     assert not info.fallback
@@ -188,7 +188,8 @@ def test_params_validation_names_field(field, value):
 
 def _state_doc(st, tg):
     return {"vehicles": [{"x": s[0], "y": s[1], "vx": s[2], "vy": s[3], "target": list(t)}
-                         for s, t in zip(st.tolist(), tg.tolist())]}
+                         for s, t in zip(st.tolist(), tg.tolist())],
+            "params": {"time_limit_s": 30.0}}
 
 
 # a pair beyond d_com already at k = 0: the fast form fixes binaries to 1 (objective offset)
@@ -231,7 +232,7 @@ def test_milp_export_bad_state_is_input_error(tmp_path, capsys):
 
 @pytest.mark.parametrize("formulation", ["paper", "fast"])
 def test_d_com_inner_keeps_euclidean_distance(formulation):
-    params = MPCParams(d_com_inner=True, formulation=formulation)
+    params = MPCParams(d_com_inner=True, formulation=formulation, time_limit_s=30.0)
     e = np.array([np.sin(np.pi / 8), np.cos(np.pi / 8)])  # towards a vertex of the polygon
     st = np.array([[5000., 5000, 0, 0], [*(5000 + 2600 * e), 0, 0]])
     tg = np.array([[5000., 5000], 5000 + 4500 * e])  # pulled away

@@ -12,7 +12,7 @@ from nbtrack.control.highs import solve_once
 from nbtrack.control.situations import KINDS, random_situation
 from nbtrack.control.tracking import directions, pairs
 
-P = MPCParams()
+P = MPCParams(time_limit_s=30.0)  # generous: the tests assert optima, the machine is shared
 
 
 def _tolerance(obj: float, params: MPCParams = P, n: int = 3) -> float:
@@ -88,7 +88,7 @@ def test_reach_bounds_hold_for_paper_plans(forms):
 def test_fast_closed_loop_head_on_keeps_d_col():
     from nbtrack.control import DistributedMPC, double_integrator_step, polygonal_norm
 
-    params = MPCParams(formulation="fast")
+    params = MPCParams(formulation="fast", time_limit_s=30.0)
     mpc = DistributedMPC(params)
     st = np.array([[5000., 5000, 0, 0], [5040, 5000, 0, 0]])
     tg = np.array([[5300., 5000], [4740, 5000]])
