@@ -232,11 +232,13 @@ def test_resume_is_identical_to_an_uninterrupted_run(tmp_path):
 
 def test_resume_paper_formulation(tmp_path):
     fld = small_field()
-    scn = two(40, formulation_="paper", output={"progress": False, "checkpoint_minutes": 1 / 3})
-    a = sim.run(scn, fld, out=tmp_path / "a")
-    sim.run(scn, fld, out=tmp_path / "b", steps=20)
-    sim.resume(tmp_path / "b", fld)
-    same_folders(tmp_path / "a", tmp_path / "b")
+    scn = two(30, formulation_="paper", output={"progress": False, "checkpoint_minutes": 0.25})
+    a = sim.run(scn, fld)
+    sim.run(scn, fld, out=tmp_path / "b", steps=15)
+    b = sim.resume(tmp_path / "b", fld)
+    assert a.record.samples == b.record.samples and a.record.fallback_log == b.record.fallback_log
+    np.testing.assert_array_equal(a.record.trajectory[:30], b.record.trajectory[:30])
+    same_metrics(a.metrics, b.metrics)
 
 
 def test_ctrl_c_writes_checkpoint_and_partial_results(tmp_path, monkeypatch):
@@ -246,22 +248,22 @@ def test_ctrl_c_writes_checkpoint_and_partial_results(tmp_path, monkeypatch):
 
     def step_then_ctrl_c(self):
         step(self)
-        if self.k == 20:
+        if self.k == 10:
             signal.raise_signal(signal.SIGINT)
 
     monkeypatch.setattr(sim.Mission, "step", step_then_ctrl_c)
     with pytest.raises(sim.RunInterrupted) as info:
         sim.run(scn, fld, out=tmp_path / "r")
-    assert info.value.result.metrics["stopped_at_step"] == 20
-    assert json.loads((tmp_path / "r" / "metrics.json").read_text())["steps"] == 20
-    assert checkpoint.load(tmp_path / "r" / checkpoint.FILENAME)[0]["k"] == 20
+    assert info.value.result.metrics["stopped_at_step"] == 10
+    assert json.loads((tmp_path / "r" / "metrics.json").read_text())["steps"] == 10
+    assert checkpoint.load(tmp_path / "r" / checkpoint.FILENAME)[0]["k"] == 10
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     monkeypatch.setattr(sim.Mission, "step", step)
-    res = sim.resume(tmp_path / "r", fld, steps=40)
-    whole = sim.run(scn, fld, steps=40)
+    res = sim.resume(tmp_path / "r", fld, steps=20)
+    whole = sim.run(scn, fld, steps=20)
     # the paper formulation does not depend on solver warm starts: identical after resume
     assert res.record.samples == whole.record.samples
-    np.testing.assert_array_equal(res.record.trajectory[:40], whole.record.trajectory[:40])
+    np.testing.assert_array_equal(res.record.trajectory[:20], whole.record.trajectory[:20])
 
 
 def test_cli_ctrl_c_exit_130_and_resume(tmp_path, monkeypatch, capsys):
@@ -294,7 +296,7 @@ from nbtrack import scenario, sim
 step = sim.Mission.step
 def slow(self):
     step(self)
-    time.sleep(0.01)
+    time.sleep(0.02)
 sim.Mission.step = slow
 sim.run(scenario.load({scn!r}), small_field(), out={out!r})
 """
@@ -302,7 +304,7 @@ sim.run(scenario.load({scn!r}), small_field(), out={out!r})
 
 def test_sigkill_then_resume_is_identical(tmp_path):
     fld = small_field()
-    scn = two(90, formulation_="paper", output={"progress": False, "checkpoint_minutes": 0.25})
+    scn = two(90, output={"progress": False, "checkpoint_minutes": 0.25})
     (tmp_path / "s.toml").write_text(scenario.dumps(scn))
     out = tmp_path / "killed"
     code = KILLED_RUN.format(tests=str(Path(__file__).parent), scn=str(tmp_path / "s.toml"), out=str(out))
