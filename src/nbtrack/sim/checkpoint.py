@@ -114,7 +114,7 @@ def capture(mission) -> tuple[dict, dict[str, np.ndarray]]:
     m = mission
     ctrl = [m.mpc.controller(v).state_dict() for v in range(m.n)]
     meta = {
-        "nbtrack": __version__, "scenario": dumps(m.scenario), "field_sha256": field_fingerprint(m.field),
+        "nbtrack": __version__, "scenario": dumps(m.scenario), "field_sha256": m.field_sha256,
         "k": int(m.k), "wall_s": float(m.wall_s), "alive": m.alive.tolist(), "levels": m.levels.tolist(),
         "rng": {"noise": [g.bit_generator.state for g in m.noise_rng],
                 "sampler": [g.bit_generator.state for g in m.sampler_rng],
@@ -137,7 +137,7 @@ def capture(mission) -> tuple[dict, dict[str, np.ndarray]]:
 
 def restore(mission, meta: dict, arrays: dict[str, np.ndarray], source: str | None = None) -> None:
     """Put ``mission`` (freshly built from the checkpoint's scenario and field) into the saved state."""
-    if meta.get("field_sha256") != field_fingerprint(mission.field):
+    if meta.get("field_sha256") != mission.field_sha256:
         raise InputError("plume", mission.scenario.plume, "the field this checkpoint was written with "
                          "(same grid and values; pass it with --plume)", source)
     try:

@@ -123,6 +123,7 @@ class Mission:
         self.record = Recorder(n, scn.steps)
         self.k = 0
         self.wall_s = 0.0  # wall time spent stepping, s (summed over resumed segments)
+        self._field_sha256: str | None = None
 
     @property
     def n(self) -> int:
@@ -132,6 +133,13 @@ class Mission:
     def t(self) -> float:
         """Simulated time at the start of the next step, s."""
         return self.k * self.dt
+
+    @property
+    def field_sha256(self) -> str:
+        """Fingerprint of the field (computed once; checkpoints carry it)."""
+        if self._field_sha256 is None:
+            self._field_sha256 = checkpoint.field_fingerprint(self.field)
+        return self._field_sha256
 
     @property
     def live(self) -> list[int]:
