@@ -33,7 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .cftoc import MILPArrays
-from .highs import _STATUS, HighsSolver, SolveResult, solve_once
+from .highs import _STATUS, HighsSolver, SolveResult, run_within, solve_once
 from .params import MPCParams
 from .tracking import Layout, Plan, TrackingModel, build_tracking_model, directions, pairs
 
@@ -415,7 +415,7 @@ class RelaxedLP:
         """Solve the relaxation with the binaries' bounds ``lb``/``ub``."""
         h = self._h
         h.changeColsBounds(len(self._bin), self._bin, lb, ub)
-        h.run()
+        run_within(h, self.params.time_limit_s)
         status = _STATUS.get(h.getModelStatus(), "error")
         if status != "optimal":
             return status, float("nan"), None

@@ -66,6 +66,17 @@ def _new_highs(time_limit_s: float, mip_rel_gap: float):
     return h
 
 
+def run_within(h, time_limit_s: float) -> None:
+    """Run ``h`` allowing at most ``time_limit_s`` s for this call.
+
+    HiGHS compares ``time_limit`` with the run time accumulated over *all* runs of one
+    instance (HiGHS issues #1331, #1477), so a persistent model re-run every step would, after
+    enough steps, stop at once with "time limit". The limit is moved on by the run time so far.
+    """
+    h.setOptionValue("time_limit", float(h.getRunTime()) + float(time_limit_s))
+    h.run()
+
+
 def _pass(h: highspy.Highs, m: MILPArrays, col_lb: np.ndarray, col_ub: np.ndarray) -> None:
     A = m.A.tocsc()
     h.passModel(int(m.n_cols), int(m.n_rows), int(A.nnz), 1, 1, float(m.offset),
@@ -104,7 +115,7 @@ class HighsSolver:
         try:
             if x0 is not None:
                 self.set_x0(x0)
-            self._h.run()
+            run_within(self._h, self.time_limit_s)
             return _result(self._h, t0)
         except Exception as exc:  # a solver fault must never crash the controller
             return SolveResult(f"error: {exc}", False, float("nan"), None,
