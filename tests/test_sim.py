@@ -61,7 +61,7 @@ def test_results_folder_contents(tmp_path):
     np.testing.assert_allclose(x[1:], x[:-1] + v[:-1] + 0.5 * a[:-1], atol=1e-3)
     assert np.hypot(*v.T).max() <= 10 + 1e-3 and np.hypot(*a.T).max() <= 3 + 1e-3  # CSV keeps 6 digits
     assert res.metrics["min_pair_distance_m"] >= 20  # the MPC's guarantee holds at the steps
-    assert res.metrics["min_pair_distance_between_steps_m"] <= res.metrics["min_pair_distance_m"]
+    assert 20 <= res.metrics["min_pair_distance_between_steps_m"] <= res.metrics["min_pair_distance_m"]
 
 
 def test_plume_file_of_another_shape(tmp_path):

@@ -86,7 +86,14 @@ class Control(_Section):
     q_u: float = Field(default=0.1, ge=0, description="weight of the control effort")
     n_max: int = Field(default=3, ge=1, le=8, description="most vehicles in a local subsystem")
     time_limit: float = Field(default=1.0, gt=0, description="per-solve time limit, s")
-    formulation: Literal["paper", "fast"] = Field(default="paper", description="MILP formulation")
+    formulation: Literal["paper", "fast"] = Field(default="fast", description="MILP formulation "
+                                                  "(fast: exact, same optimum as paper, see docs/control.md)")
+    com_polygon: Literal["inscribed", "paper"] = Field(
+        default="inscribed", description="inscribed: the d_com polygon lies inside the d_com circle, so the "
+        "Euclidean pair distance never exceeds d_com; paper: faces at d_com as in eq. 4 (up to d_com/cos(pi/n_gamma))")
+    collision_margin: Literal["between-steps", "none"] = Field(
+        default="between-steps", description="between-steps: the MPC keeps a larger distance at the steps so "
+        "that no pair comes closer than d_col between them either; none: d_col at the steps only, as in the paper")
 
     @model_validator(mode="after")
     def _distances(self) -> "Control":

@@ -115,3 +115,18 @@ def _non_negative(obj, name: str) -> None:
     v = _value(obj, name)
     if not _finite(v) or v < 0:
         raise InputError(name, v, "a finite number >= 0")
+
+
+def between_steps_d_col(d_col: float, v_max: float, a_max: float, T_s: float) -> float:
+    """The safety distance (m) to impose at the steps so that no pair comes closer than ``d_col``
+    while flying between them.
+
+    The MILP constrains positions at the sample instants only. In one step two vehicles move
+    relative to each other by at most ``2 v_max T_s`` along a path that leaves the chord by at most
+    ``2 a_max T_s^2 / 8`` (the relative acceleration is at most ``2 a_max``). A chord whose ends are
+    at least ``D`` from the other vehicle passes no closer than ``sqrt(D^2 - (v_max T_s)^2)``, so
+    ``D = sqrt(d_col^2 + (v_max T_s)^2) + a_max T_s^2 / 4`` keeps ``d_col`` at all times
+    (20 m, 10 m/s, 3 m/s^2, 1 s -> 23.1 m).
+    """
+    return math.hypot(d_col, v_max * T_s) + a_max * T_s**2 / 4.0
+

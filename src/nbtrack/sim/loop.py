@@ -33,6 +33,7 @@ from tqdm import tqdm
 
 from .. import metrics
 from ..control import DistributedMPC, MPCParams, double_integrator_step
+from ..control.params import between_steps_d_col
 from ..errors import InputError
 from ..mapping import Exchange
 from ..plume import Field, default_plume, read_field
@@ -71,11 +72,14 @@ def mpc_params(scn: Scenario, fld: Field) -> MPCParams:
     """The controller's parameters from the scenario, Big-M from the field's work area."""
     c = scn.control
     g = fld.grid
+    d_col = c.d_col
+    if c.collision_margin == "between-steps":
+        d_col = between_steps_d_col(c.d_col, c.v_max, c.a_max, c.sample_time)
     return MPCParams(
         N=c.horizon, T_s=c.sample_time, v_max=c.v_max, a_max=c.a_max, n_gamma=c.n_gamma,
-        d_com=c.d_com, d_col=c.d_col, comm_range=scn.comm_range, q_z=c.q_z, q_delta=c.q_delta,
+        d_com=c.d_com, d_col=d_col, comm_range=scn.comm_range, q_z=c.q_z, q_delta=c.q_delta,
         q_u=c.q_u, n_max=c.n_max, time_limit_s=c.time_limit, formulation=c.formulation,
-        xmin=g.xmin, xmax=g.xmax, ymin=g.ymin, ymax=g.ymax,
+        xmin=g.xmin, xmax=g.xmax, ymin=g.ymin, ymax=g.ymax, d_com_inner=c.com_polygon == "inscribed",
     )
 
 
