@@ -6,6 +6,8 @@ Per (level, sampler): seeds that reached the level, median first reach (s), whol
 share (mean, sd, min), samples, contour coverage (share of the true contour within 50 m of a
 sample) and ms per proposal. Flies the same single-vehicle harness as ``nbtrack ablate``
 (:func:`nbtrack.sampling.harness.fly`) but takes arbitrary seeds (tuning 0-4, report 100-109).
+``--second-plume`` flies in :data:`SECOND_PLUME`; ``python benchmarks/bench_tracking.py --write-second F.nc``
+writes it as NetCDF for ``nbtrack ablate --field F.nc``.
 """
 
 from __future__ import annotations
@@ -19,9 +21,14 @@ from pathlib import Path
 import numpy as np
 
 from nbtrack import metrics
-from nbtrack.plume import default_plume, read_field
+from nbtrack.plume import GaussianPlume, default_plume, read_field
 from nbtrack.sampling import make_sampler
 from nbtrack.sampling.harness import HarnessConfig, default_starts, fly, plot_tracks
+
+
+#: The second plume shape (not tuned on): class C instead of B, another source, wind and turn.
+SECOND_PLUME = GaussianPlume(source_x=2500.0, source_y=1500.0, strength=0.25, wind_speed=4.0,
+                             wind_direction=200.0, turn_rate=-4.0, stability="C")
 
 
 def seed_range(text: str) -> list[int]:
@@ -32,6 +39,52 @@ def seed_range(text: str) -> list[int]:
     return [int(s) for s in text.split(",")]
 
 
+def fly_team(field, name: str, level: float, start, n: int, seed: int, config: HarnessConfig,
+             share: bool = True) -> list[np.ndarray]:
+    """``n`` vehicles on one ``level``, straight-line motion as in the harness, sharing every step.
+
+    Starts 100 m apart along x from ``start``; ``share=False`` keeps the maps separate.
+    Returns each vehicle's sample positions (k, 2) m.
+    """
+    from nbtrack.mapping import Exchange
+    from nbtrack.sampling import SamplingAgent
+    from nbtrack.sampling.harness import _step_towards
+    from nbtrack.sampling.points import PointStatus
+
+    p = config.params
+    agents = [SamplingAgent(p.new_map(field.grid, v), make_sampler(name, p), level, p,
+                            np.random.default_rng([seed, v])) for v in range(n)]
+    exchange = Exchange([a.map for a in agents])
+    pos = np.array([[start[0] + 100.0 * v, start[1]] for v in range(n)])
+    out = [[] for _ in range(n)]
+    for k in range(1, int(round(config.hours * 3600 / config.dt)) + 1):
+        for v, a in enumerate(agents):
+            goal = a.target(*pos[v], (k - 1) * config.dt)
+            pos[v] = _step_towards(*pos[v], goal.x, goal.y, config.v_max * config.dt)
+            if a.observe(field, *pos[v], k * config.dt).status is PointStatus.PROCESSED:
+                out[v].append(pos[v].copy())
+        if share:
+            exchange.share(pos, 1e9)
+    return [np.asarray(o).reshape(-1, 2) for o in out]
+
+
+def team_table(field, names, level: float, start, n: int, seeds, config: HarnessConfig) -> None:
+    """Coverage of ``level``'s contour by a team of ``n`` sharing vs not sharing (one vehicle's figure too)."""
+    contour = metrics.contour_points(field.log10(), field.grid, math.log10(level), 10.0)
+    print(f"| sampler | team | shared | coverage of {level:g} mean (min) | on-level mean |")
+    print("|---|---|---|---|---|")
+    for name in names:
+        for share in (True, False):
+            cov, onl = [], []
+            for seed in seeds:
+                xy = fly_team(field, name, level, start, n, seed, config, share)
+                allxy = np.concatenate(xy)
+                cov.append(metrics.coverage(contour, allxy))
+                true = np.log10(np.maximum(field.at(allxy[:, 0], allxy[:, 1]), 1e-12))
+                onl.append(metrics.on_level_share(true, level))
+            print(f"| {name} | {n} | {share} | {np.mean(cov):.3f} ({np.min(cov):.3f}) | {np.mean(onl):.3f} |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--samplers", default="track")
@@ -39,14 +92,25 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--levels", default="1e-7,1e-6,1e-5")
     ap.add_argument("--field", type=Path)
+    ap.add_argument("--second-plume", action="store_true", help="fly in SECOND_PLUME instead of the default")
     ap.add_argument("--outside", type=float, nargs=2)
     ap.add_argument("--out", type=Path)
+    ap.add_argument("--write-second", type=Path, help="write SECOND_PLUME to this NetCDF file and exit")
+    ap.add_argument("--team", type=int, default=0, help="fly teams of this size on the first level instead")
     args = ap.parse_args()
-    field = read_field(args.field) if args.field else default_plume()
+    if args.write_second:
+        from nbtrack.plume import write_field
+
+        write_field(SECOND_PLUME.field(), args.write_second)
+        return
+    field = read_field(args.field) if args.field else (SECOND_PLUME.field() if args.second_plume else default_plume())
     levels = tuple(float(v) for v in args.levels.split(","))
     names = tuple(args.samplers.split(","))
     config = HarnessConfig(hours=args.hours, samplers=names, levels=levels)
     start = default_starts(field, args.outside, level=min(levels))["outside"]
+    if args.team:
+        team_table(field, names, levels[0], start, args.team, seed_range(args.seeds), config)
+        return
     lv = field.log10()
     rows, flights = [], []
     print("| level | sampler | reached | first reach, median (s) | on-level mean ± sd (min) | samples | coverage mean (min) | ms/proposal |")

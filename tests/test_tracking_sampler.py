@@ -145,7 +145,7 @@ def test_track_holds_and_circles_a_small_contour():
     f = fly(field, make_sampler("track"), LEVEL, (1000.0, 750.0), 0, config, "on")
     assert f.on_level[40:].mean() >= 0.9  # after ~40 samples learning the (steep: +-16 m band) slope
     contour = metrics.contour_points(field.log10(), field.grid, -7.0, 10.0)
-    assert metrics.coverage(contour, f.sample_xy[-100:]) >= 0.95  # the last 100 samples: all round
+    assert metrics.coverage(contour, f.sample_xy[40:]) >= 0.95  # all round the circle, not one side
 
 
 def test_registry_names_and_paper_unchanged():

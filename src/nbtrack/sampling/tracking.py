@@ -7,7 +7,8 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   (a local plane per cell), so estimates extrapolate into unsampled cells;
 - stage 1 ranks by *uncertainty about the level crossing* (:class:`CrossingScore`)::
 
-      score_c = log U_c - 1/2 (delta_c / w)^2,     delta_c = |mu_c - l| / max(|g_c|, g_min)
+      score_c = log U_c - 1/2 (delta_c / w)^2 - 1/2 (|mu_c - l| / gamma)^2
+      delta_c = |mu_c - l| / max(|g_c|, g_min)
 
   ``U_c`` is the cell's uncertainty on a 0..1 scale. Default (``track``): ``1 - freshness_c``,
   with ``freshness_c = max_i k_i(c) exp(-age_i / tau)`` the kernel weight of the nearest recent
@@ -16,8 +17,12 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   (1 where nothing is known, 1/2 on one fresh sample; the share of the cell's variance a sample
   would remove), which sums all visits rather than taking the latest. ``delta_c`` is the estimated distance (m) from
   the cell to the level's crossing along the local gradient, and ``exp(-delta^2 / 2w^2)`` the
-  weight of "the contour runs through here". The product is the uncertainty weighted by
-  closeness to the level. A vehicle on its contour therefore picks the unsampled contour ahead of
+  weight of "the contour runs through here"; the last factor weights closeness to the level in
+  value (gamma = 0.03 decades): without it a cell on a steep slope far below the level looks as
+  close as one on a flat stretch just below it (``delta`` divides by the gradient), and a
+  vehicle climbing a plume's centreline (a ridge, where the plane fit extrapolates the side
+  slopes to a crossing that is not there) gets trapped on the ridge's flanks. The product is the
+  uncertainty weighted by closeness to the level. A vehicle on its contour therefore picks the unsampled contour ahead of
   it (the stretch behind has small U) and goes round; with forgetting it comes back on the next
   lap. Samples of teammates lower U as well, so vehicles on one level avoid each other's fresh
   stretches.
@@ -45,6 +50,8 @@ DEFAULT_WIDTH_M = 20.0
 #: Smallest gradient magnitude used for delta, log10 units per m (~7x the noise slope of two
 #: samples 100 m apart with sigma = 0.01; the default plume's 1e-7 contour has ~1e-3 and more).
 DEFAULT_G_MIN = 1e-3
+#: Value-gap scale gamma of the crossing score, log10 units (~3 sigma of the noise; tuned on seeds 0-4).
+DEFAULT_GAP_DECADES = 0.03
 #: Forgetting time constant of the default tracker, s.
 DEFAULT_TAU_S = 1800.0
 #: A sample counts as "seeing the plume" when it is this far above the floor, log10 units.
@@ -68,10 +75,10 @@ def crossing_distance(stats: CellStats, level_log10: float, g_min: float) -> np.
 
 @dataclass(frozen=True)
 class CrossingScore:
-    """Stage 1: ``log K - (delta / w)^2 / 2``: uncertainty weighted by closeness to the level crossing.
+    """Stage 1: ``log U - (delta / w)^2 / 2 - (|mu - l| / gamma)^2 / 2`` (module doc).
 
     ``sigma2`` is the noise variance (log10 units)^2, ``width_m`` is w, ``g_min`` in log10
-    units per m. Needs :class:`~nbtrack.mapping.gradient.GradientStats` for ``delta``
+    units per m, ``gap_decades`` is gamma (``inf`` drops the value-gap factor). Needs :class:`~nbtrack.mapping.gradient.GradientStats` for ``delta``
     (plain :class:`CellStats` use ``g_min``).
     """
 
@@ -79,11 +86,13 @@ class CrossingScore:
     width_m: float = DEFAULT_WIDTH_M
     g_min: float = DEFAULT_G_MIN
     recency: bool = False
+    gap_decades: float = DEFAULT_GAP_DECADES
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
         delta = crossing_distance(stats, level_log10, self.g_min)
-        return np.log(self.uncertainty(stats)) - 0.5 * (delta / self.width_m) ** 2
+        gap = np.abs(stats.mean - level_log10) / self.gap_decades
+        return np.log(self.uncertainty(stats)) - 0.5 * (delta / self.width_m) ** 2 - 0.5 * gap**2
 
     def uncertainty(self, stats: CellStats) -> np.ndarray:
         """K (Kalman gain) or, with ``recency``, ``1 - freshness`` (floored at :data:`MIN_UNCERTAINTY`)."""
