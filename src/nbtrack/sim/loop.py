@@ -45,6 +45,11 @@ from .recorder import Recorder, write_faults
 from .results import Result, evaluate, write_folder
 
 
+#: Distances within this of a limit count as meeting it, m (the solver's feasibility tolerance
+#: is 1e-7 on rows of order 1e3 m; a pair held at d_com lands at d_com + 1e-11 m).
+DISTANCE_TOL_M = 1e-6
+
+
 def load_field(scn: Scenario, plume: str | Path | None = None) -> Field:
     """The field a scenario flies in: ``plume`` if given, else the scenario's (``"default"``)."""
     source = str(plume) if plume is not None else scn.plume
@@ -255,7 +260,7 @@ class Mission:
         d = metrics.pair_distances(p)[np.triu_indices(p.shape[0], k=1)]
         rec.max_pair[k] = d.max() if d.size else 0.0
         rec.min_pair[k] = d.min() if d.size else np.inf
-        rec.within_dcom[k] = bool(np.all(d <= self.scenario.control.d_com))
+        rec.within_dcom[k] = bool(np.all(d <= self.scenario.control.d_com + DISTANCE_TOL_M))
         rec.connected[k] = metrics.is_connected(p, self.scenario.comm_range)
         rec.min_pair_between_steps[k] = metrics.min_distance_between_steps(
             p, self.state[live, 2:], inputs[live], self.dt)
