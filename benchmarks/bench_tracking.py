@@ -31,6 +31,12 @@ SECOND_PLUME = GaussianPlume(source_x=2500.0, source_y=1500.0, strength=0.25, wi
                              wind_direction=200.0, turn_rate=-4.0, stability="C")
 
 
+#: A third shape, looked at once, after all tuning (class A, source and wind elsewhere; the start
+#: (500, 500) m sees its faint tail, 1.2e-10 kg m-3, 4 km from the 1e-7 contour).
+THIRD_PLUME = GaussianPlume(source_x=7500.0, source_y=1500.0, strength=1.0, wind_speed=3.0,
+                            wind_direction=135.0, turn_rate=5.0, stability="A")
+
+
 def seed_range(text: str) -> list[int]:
     """``"0-4"`` -> [0..4]; ``"1,5"`` -> [1, 5]."""
     if "-" in text:
@@ -93,6 +99,7 @@ def main() -> None:
     ap.add_argument("--levels", default="1e-7,1e-6,1e-5")
     ap.add_argument("--field", type=Path)
     ap.add_argument("--second-plume", action="store_true", help="fly in SECOND_PLUME instead of the default")
+    ap.add_argument("--third-plume", action="store_true", help="fly in THIRD_PLUME instead of the default")
     ap.add_argument("--outside", type=float, nargs=2)
     ap.add_argument("--out", type=Path)
     ap.add_argument("--write-second", type=Path, help="write SECOND_PLUME to this NetCDF file and exit")
@@ -103,7 +110,12 @@ def main() -> None:
 
         write_field(SECOND_PLUME.field(), args.write_second)
         return
-    field = read_field(args.field) if args.field else (SECOND_PLUME.field() if args.second_plume else default_plume())
+    if args.field:
+        field = read_field(args.field)
+    elif args.second_plume or args.third_plume:
+        field = (SECOND_PLUME if args.second_plume else THIRD_PLUME).field()
+    else:
+        field = default_plume()
     levels = tuple(float(v) for v in args.levels.split(","))
     names = tuple(args.samplers.split(","))
     config = HarnessConfig(hours=args.hours, samplers=names, levels=levels)

@@ -167,3 +167,15 @@ def test_freshness_is_the_latest_visit_not_the_count():
     assert s.freshness[0, 70] == pytest.approx(1.0)
     assert s.freshness[0, 30] == pytest.approx(math.exp(-(1800.0 - 4.0) / 600.0))
     assert s.precision[0, 30] > s.precision[0, 70] * math.exp(-3.0) * 4  # the gain counts all five
+
+
+def test_samples_in_one_cell_are_summed_exactly():
+    pts = cells((445, 505), (505, 505), (565, 565))
+    a, b = planar_map(pts), planar_map(pts)
+    a.record(1.0, 505.0, 505.0, -7.1)
+    a.record(2.0, 505.0, 505.0, -6.9)
+    b.record(1.0, 505.0, 505.0, -7.0)
+    b.record(2.0, 505.0, 505.0, -7.0)
+    w = Window.around(GRID, *POS, 90.0)
+    sa, sb = a.stats(w), b.stats(w)
+    assert np.allclose(sa.mean, sb.mean) and np.allclose(sa.grad_x, sb.grad_x) and np.allclose(sa.precision, sb.precision)

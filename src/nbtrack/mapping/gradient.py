@@ -24,7 +24,9 @@ nearest recent sample: how recently the cell's neighbourhood was last visited. F
 ages, so a tracking vehicle comes back to it (issue 4, "staying on the contour").
 
 All sums are separable in the cell offsets (the Gaussian factorises), so a query is a dozen
-``(rows x K) @ (K x cols)`` products through the same padded-factor gathers as eq. 14.
+``(rows x C) @ (C x cols)`` products through the same padded-factor gathers as eq. 14, over the
+C distinct sampled cells in reach (samples in one cell are summed first: exact, since sampling
+points are cell centres; it bounds the cost on a contour sampled for hours).
 """
 
 from __future__ import annotations
@@ -79,10 +81,13 @@ class LocalLinearEstimator:
         Ridge on the gradient, relative (see module doc).
     tau_s:
         Forgetting time constant of the information, s (``inf``: never forget, as the paper).
+    value_band:
+        Freshness counts a sample as a visit of a cell only within about this many log10 units
+        of the cell's estimate (``inf``: every sample counts).
     """
 
     def __init__(self, dx: float, length_m: float = DEFAULT_LENGTH_M, reach_m: float = DEFAULT_REACH_M,
-                 ridge: float = DEFAULT_RIDGE, tau_s: float = math.inf):
+                 ridge: float = DEFAULT_RIDGE, tau_s: float = math.inf, value_band: float = math.inf):
         for name, v in (("dx", dx), ("length_m", length_m), ("reach_m", reach_m)):
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"estimator.{name}", v, "a finite length > 0 m")
@@ -90,7 +95,10 @@ class LocalLinearEstimator:
             raise InputError("estimator.ridge", ridge, "a finite ridge > 0")
         if not tau_s > 0:
             raise InputError("estimator.tau_s", tau_s, "a time constant > 0 s (inf: no forgetting)")
+        if not value_band > 0:
+            raise InputError("estimator.value_band", value_band, "a band > 0 log10 units (inf: none)")
         self.dx, self.length_m, self.ridge, self.tau_s = float(dx), float(length_m), float(ridge), float(tau_s)
+        self.value_band = float(value_band)
         self.reach = max(1, int(round(reach_m / dx)))
         off = np.arange(-self.reach, self.reach + 1) * self.dx  # cell minus sample, m
         g = np.exp(-0.5 * (off / self.length_m) ** 2)
@@ -105,29 +113,64 @@ class LocalLinearEstimator:
             base = stats_from_information(window, zero, zero, prior_mean)
             return GradientStats(base.window, base.mean, base.var, base.precision, zero, zero.copy(), prior_mean,
                                  zero.copy())
-        a, _ = _factor_rows(self._f, window.iy, samples.iy, self.reach)  # (3, K, rows): y moments 0,1,2
-        b, _ = _factor_rows(self._f, window.ix, samples.ix, self.reach)  # (3, K, cols): x moments 0,1,2
-        z = samples.z[:, None]
-        s0, sx, sy = a[0].T @ b[0], a[0].T @ b[1], a[1].T @ b[0]
-        sxx, syy, sxy = a[0].T @ b[2], a[2].T @ b[0], a[1].T @ b[1]
-        az = a[0] * z
-        sz, szx, szy = az.T @ b[0], az.T @ b[1], (a[1] * z).T @ b[0]
+        cells = _per_cell(samples, self._age_weights(samples.t))
+        a, _ = _factor_rows(self._f, window.iy, cells.iy, self.reach)  # (3, C, rows): y moments 0,1,2
+        b, _ = _factor_rows(self._f, window.ix, cells.ix, self.reach)  # (3, C, cols): x moments 0,1,2
+        an, az = a * cells.n[None, :, None], a * cells.z_sum[None, :, None]
+        s0, sx, sy = an[0].T @ b[0], an[0].T @ b[1], an[1].T @ b[0]
+        sxx, syy, sxy = an[0].T @ b[2], an[2].T @ b[0], an[1].T @ b[1]
+        sz, szx, szy = az[0].T @ b[0], az[0].T @ b[1], az[1].T @ b[0]
         mean, gx, gy, known = _plane(s0, sx, sy, sxx, syy, sxy, sz, szx, szy, self.ridge * self.length_m**2)
         mean = np.where(known, np.maximum(mean, prior_mean), prior_mean)  # no estimate below the floor
-        age_a = a[0] * self._age_weights(samples.t)[:, None]
-        aged = age_a.T @ b[0]
-        fresh = np.max(age_a[:, :, None] * b[0][:, None, :], axis=0)  # (rows, cols)
+        aged = (a[0] * cells.age_sum[:, None]).T @ b[0]
+        fresh = self._freshness(cells, a[0], b[0], mean)
         precision = np.where(known, aged, 0.0) / sigma2
         with np.errstate(divide="ignore"):
             var = np.where(precision > 0, 1.0 / np.where(precision > 0, precision, 1.0), np.inf)
         return GradientStats(window, mean, var, precision, np.where(known, gx, 0.0), np.where(known, gy, 0.0),
                              prior_mean, fresh)
 
+    def _freshness(self, cells: "_Cells", a0: np.ndarray, b0: np.ndarray, mean: np.ndarray) -> np.ndarray:
+        """``max_i k_i(c) a_i v_i(c)`` per cell; ``v = exp(-((z_i - mu_c) / value_band)^2 / 2)`` (1 if no band).
+
+        With a value band, a sample counts as a visit of a cell only if its value is near the
+        cell's estimate: samples of another level taken close by (where contours converge) do not
+        make this level's stretch look visited.
+        """
+        k = (a0 * cells.age_max[:, None])[:, :, None] * b0[:, None, :]  # (C, rows, cols)
+        if math.isfinite(self.value_band):
+            z = cells.z_sum / cells.n
+            k = k * np.exp(-0.5 * ((z[:, None, None] - mean[None]) / self.value_band) ** 2)
+        return np.max(k, axis=0)
+
     def _age_weights(self, t: np.ndarray) -> np.ndarray:
         """a_i = exp(-(t_now - t_i) / tau), t_now the newest of ``t`` (1 everywhere if tau = inf)."""
         if not math.isfinite(self.tau_s):
             return np.ones_like(t)
         return np.exp(-(t.max() - t) / self.tau_s)
+
+
+@dataclass(frozen=True)
+class _Cells:
+    """Samples aggregated per cell (sampling points are cell centres, so the sums stay exact)."""
+
+    iy: np.ndarray
+    ix: np.ndarray
+    n: np.ndarray        #: samples in the cell
+    z_sum: np.ndarray    #: sum of their log10 values
+    age_sum: np.ndarray  #: sum of their age weights a_i
+    age_max: np.ndarray  #: the newest one's age weight
+
+
+def _per_cell(samples: SampleView, age: np.ndarray) -> _Cells:
+    """Group ``samples`` by cell: counts, sums of z and of the age weights, the largest age weight."""
+    key = samples.iy * (int(samples.ix.max()) + 1) + samples.ix
+    uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    k = uniq.size
+    age_max = np.zeros(k)
+    np.maximum.at(age_max, inv, age)
+    return _Cells(samples.iy[first], samples.ix[first], np.bincount(inv, minlength=k).astype(float),
+                  np.bincount(inv, samples.z, k), np.bincount(inv, age, k), age_max)
 
 
 def _plane(s0, sx, sy, sxx, syy, sxy, sz, szx, szy, ridge_l2: float):
