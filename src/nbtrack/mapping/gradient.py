@@ -58,6 +58,8 @@ class GradientStats(CellStats):
     prior_mean: float = -12.0
     #: ``max_i k_i(c) a_i`` per cell: 1 on a fresh sample, 0 where no (recent) sample is near.
     freshness: np.ndarray = None
+    #: Cell size, m.
+    dx: float = 10.0
 
     @property
     def grad_norm(self) -> np.ndarray:
@@ -112,7 +114,7 @@ class LocalLinearEstimator:
             zero = np.zeros(window.shape)
             base = stats_from_information(window, zero, zero, prior_mean)
             return GradientStats(base.window, base.mean, base.var, base.precision, zero, zero.copy(), prior_mean,
-                                 zero.copy())
+                                 zero.copy(), self.dx)
         cells = _per_cell(samples, self._age_weights(samples.t))
         a, _ = _factor_rows(self._f, window.iy, cells.iy, self.reach)  # (3, C, rows): y moments 0,1,2
         b, _ = _factor_rows(self._f, window.ix, cells.ix, self.reach)  # (3, C, cols): x moments 0,1,2
@@ -128,7 +130,7 @@ class LocalLinearEstimator:
         with np.errstate(divide="ignore"):
             var = np.where(precision > 0, 1.0 / np.where(precision > 0, precision, 1.0), np.inf)
         return GradientStats(window, mean, var, precision, np.where(known, gx, 0.0), np.where(known, gy, 0.0),
-                             prior_mean, fresh)
+                             prior_mean, fresh, self.dx)
 
     def _freshness(self, cells: "_Cells", a0: np.ndarray, b0: np.ndarray, mean: np.ndarray) -> np.ndarray:
         """``max_i k_i(c) a_i v_i(c)`` per cell; ``v = exp(-((z_i - mu_c) / value_band)^2 / 2)`` (1 if no band).
