@@ -12,8 +12,7 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
 
   ``U_c`` is the cell's uncertainty on a 0..1 scale. Default (``track``): ``1 - freshness_c``,
   with ``freshness_c = max_i k_i(c) exp(-age_i / tau)`` the kernel weight of the nearest recent
-  sample of a similar value (within ~0.5 decades of the cell's estimate) -- "how long since this
-  stretch of this level was last visited". Option (``track-gain``,
+  sample -- "how long since this stretch was last visited". Option (``track-gain``,
   ``track-noage``): the Kalman gain ``K_c = var_c / (var_c + sigma^2)`` a new sample would get
   (1 where nothing is known, 1/2 on one fresh sample; the share of the cell's variance a sample
   would remove), which sums all visits rather than taking the latest. ``delta_c`` is the estimated distance (m) from
@@ -53,9 +52,11 @@ DEFAULT_WIDTH_M = 20.0
 DEFAULT_G_MIN = 1e-3
 #: Value-gap scale gamma of the crossing score, log10 units (~3 sigma of the noise; tuned on seeds 0-4).
 DEFAULT_GAP_DECADES = 0.03
-#: Freshness counts a sample as a visit only within ~this many decades of the cell's estimate, so
-#: teammates' samples of other levels (contours converge at a plume's source) do not count.
-DEFAULT_VALUE_BAND = 0.5
+#: Freshness value band of ``track`` (``inf``: every sample is a visit). A band of 0.5 decades
+#: (teammates' samples of other levels would not count) was tried and dropped: at the source's
+#: cliff no sample matches the cells' plane estimate, so the tip never looked visited and a
+#: vehicle stayed there (held-out seed 102 of the default plume, 1e-7: on-level 0.14).
+DEFAULT_VALUE_BAND = math.inf
 #: Forgetting time constant of the default tracker, s.
 DEFAULT_TAU_S = 1800.0
 #: A sample counts as "seeing the plume" when it is this far above the floor, log10 units.
