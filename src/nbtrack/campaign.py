@@ -240,6 +240,7 @@ def execute(spec: RunSpec) -> dict:
 
     folder = Path(spec.folder)
     folder.mkdir(parents=True, exist_ok=True)
+    (folder / "error.txt").unlink(missing_ok=True)  # from an earlier failed try
     start = time.perf_counter()
     try:
         result = run(sc.from_dict(spec.scenario), out=folder, progress=False)
