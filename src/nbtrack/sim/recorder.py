@@ -129,7 +129,7 @@ def write_trajectories(path: Path, rec: Recorder, dt: float) -> None:
     v = np.tile(np.arange(rec.n_vehicles), steps)
     body = rec.trajectory[:steps].reshape(-1, 8)
     table = np.column_stack([t, v, body])
-    fmt = ["%.1f", "%d"] + ["%.6g"] * 8
+    fmt = ["%.1f", "%d"] + ["%.10g"] * 8
     np.savetxt(path, table, delimiter=",", header=",".join(TRAJECTORY_COLUMNS), comments="", fmt=fmt)
 
 
