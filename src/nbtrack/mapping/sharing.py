@@ -35,7 +35,16 @@ def comm_components(positions, comm_range: float = COMM_RANGE_M) -> list[list[in
     n = len(p)
     if adj.all():  # the usual case in a mission: one connected team
         return [list(range(n))] if n else []
-    rows = adj.tolist()
+    return components(adj)
+
+
+def components(adj) -> list[list[int]]:
+    """Connected components of a symmetric boolean adjacency matrix ``(n, n)``.
+
+    Components are sorted lists of vertex indices, in order of their smallest member.
+    """
+    rows = np.asarray(adj, dtype=bool).tolist()
+    n = len(rows)
     label = [-1] * n
     out: list[list[int]] = []
     for root in range(n):  # depth-first search; n is a team size, plain Python is fastest

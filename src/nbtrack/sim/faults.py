@@ -97,24 +97,3 @@ def _outage_mask(faults: Faults, n: int, t: float) -> np.ndarray:
                 hit[list(out.vehicles)] = True
                 down |= hit[:, None] | hit[None, :]
     return down
-
-
-def components(adj: np.ndarray) -> list[list[int]]:
-    """Connected components (sorted lists, by smallest member) of an adjacency matrix."""
-    n = adj.shape[0]
-    label = [-1] * n
-    out: list[list[int]] = []
-    for root in range(n):
-        if label[root] >= 0:
-            continue
-        label[root] = len(out)
-        stack, comp = [root], []
-        while stack:
-            v = stack.pop()
-            comp.append(v)
-            for w in np.flatnonzero(adj[v]).tolist():
-                if label[w] < 0:
-                    label[w] = label[root]
-                    stack.append(w)
-        out.append(sorted(comp))
-    return out

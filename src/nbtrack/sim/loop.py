@@ -36,6 +36,7 @@ from ..control import DistributedMPC, MPCParams, double_integrator_step
 from ..control.params import between_steps_d_col
 from ..errors import InputError
 from ..mapping import Exchange
+from ..mapping.sharing import components
 from ..plume import Field, default_plume, read_field
 from ..sampling import PointStatus, SamplingParams, SamplingPoints, make_sampler, measure
 from ..sampling.baselines import TeamContext, bind_team
@@ -198,7 +199,7 @@ class Mission:
             return
         adj = faults.delivered_links(scn.faults, positions, self.alive, scn.comm_range, self.t, self.fault_rng,
                                      self.record.comm)
-        self.exchange.share_components(faults.components(adj))
+        self.exchange.share_components(components(adj))
 
     def _plan_points(self) -> None:
         """Phase 3: a new sampling point where none is pending (processed or expired)."""
