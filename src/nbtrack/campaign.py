@@ -321,9 +321,9 @@ def sweep(specs: list[RunSpec], out: Path, *, workers: int = 1, scheduler: str |
 
 def _run_on_dask(todo: list[RunSpec], workers: int, scheduler: str | None, log):
     """Submit every spec; yield ``(spec, row)`` as runs finish (a lost task becomes a failed row)."""
+    client, cluster = _client(workers, scheduler)  # a clear InputError when Dask is missing
     from dask.distributed import as_completed
 
-    client, cluster = _client(workers, scheduler)
     try:
         futures = {client.submit(execute, spec, key=f"nbtrack-{spec.run_id}", pure=False): spec for spec in todo}
         for i, fut in enumerate(as_completed(futures), 1):
