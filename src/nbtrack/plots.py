@@ -152,6 +152,8 @@ def animate(path: Path, grid: Grid, true_log10, floor_log10, levels, traj_time_s
     title = ax.set_title("")
     ks = np.unique(np.linspace(0, len(traj_time_s) - 1, frames).astype(int))
     writer = PillowWriter(fps=fps)
+    fig.canvas.draw()  # lay the figure out once, so the frames keep their labels inside
+    fig.set_layout_engine("none")
     with writer.saving(fig, str(path), dpi=80):
         for k in ks:
             t = traj_time_s[k]
