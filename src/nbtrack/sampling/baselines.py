@@ -63,6 +63,8 @@ class TeamContext:
         Largest pair distance the controller keeps, m.
     v_max, a_max:
         Speed (m/s) and acceleration (m/s^2) limits, to estimate how far the team gets.
+    levels:
+        Every vehicle's assigned level, kg/m^3, by index (the mission plan; empty: unknown).
     """
 
     vehicle: int
@@ -72,6 +74,7 @@ class TeamContext:
     d_com: float = 3000.0
     v_max: float = 10.0
     a_max: float = 3.0
+    levels: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if not (int(self.n_vehicles) == self.n_vehicles and self.n_vehicles >= 1):

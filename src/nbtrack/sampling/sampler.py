@@ -196,6 +196,7 @@ def _random(params: SamplingParams) -> Sampler:
 
 from .baselines import BASELINES  # noqa: E402 -- after the classes the baselines build on
 from .tracking import TRACKING  # noqa: E402 -- issue 4's tracking samplers (sampling/tracking.py)
+from .escort import ESCORT  # noqa: E402 -- team escort for long outer contours (sampling/escort.py)
 
 #: Named strategies: name -> factory(params). ``paper`` uses ``params.weighting`` (literal by
 #: default); ``paper-decay`` and ``paper-gaussian`` are the other readings of SPEC decision 3.
@@ -207,6 +208,7 @@ SAMPLERS: MappingProxyType[str, Callable[[SamplingParams], Sampler]] = MappingPr
         "random": _random,
         **BASELINES,  # straddle, lawnmower, follower (sampling/baselines.py)
         **TRACKING,  # linear, linear-straddle, track-noage, track (sampling/tracking.py)
+        **ESCORT,  # track-escort (sampling/escort.py)
     }
 )
 

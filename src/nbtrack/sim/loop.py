@@ -101,7 +101,8 @@ def sampling_params(scn: Scenario) -> SamplingParams:
 def team_context(scn: Scenario, fld: Field, vehicle: int) -> TeamContext:
     """What a team-aware sampler (the lawnmower) is told: its index, team size, area, T_sim, limits."""
     c = scn.control
-    return TeamContext(vehicle, len(scn.vehicles), fld.grid, scn.duration, c.d_com, c.v_max, c.a_max)
+    return TeamContext(vehicle, len(scn.vehicles), fld.grid, scn.duration, c.d_com, c.v_max, c.a_max,
+                       tuple(v.level for v in scn.vehicles))
 
 
 class Mission:

@@ -1,0 +1,111 @@
+"""Escort: inner-level vehicles follow an outer-level teammate so the team can reach a long contour.
+
+The MPC keeps every pair within d_com (3000 m in the paper). A low level (an outer contour) can
+be much longer than the team's spread allows while the other vehicles stay on their own, inner
+contours near the source: on the embedded plume the 1e-7 contour reaches ~10 km downwind, the
+1e-5 contour lies within 1 km of the source. :class:`Escort` wraps a sampler. While
+
+- a teammate assigned a *lower* level (a longer, enclosing contour) is, as far as this vehicle
+  knows, at least ``stretch * d_com`` away, and
+- this vehicle's own level is already well sampled (at least ``min_on_level`` of the map's
+  samples lie within 10^0.25 of it),
+
+it steps ``d_act`` towards that teammate instead of refining its own contour, so the MPC lets the
+outer vehicle go on; otherwise it is the wrapped sampler. Where a teammate is comes from the
+shared map only: the position of its newest sample (what this vehicle can know; sampling points
+are seconds apart, so this lags by about 100 m).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InputError
+from ..mapping import ProbabilisticMap
+from .baselines import TeamContext, bind_team
+from .params import SamplingParams
+from .sampler import Sampler
+
+#: Escort once an outer teammate is this share of d_com away.
+DEFAULT_STRETCH = 0.85
+#: Own level counts as well sampled after this many on-level samples in the map.
+DEFAULT_MIN_ON_LEVEL = 300
+#: "On level": within this many decades (SPEC "How we measure").
+ON_LEVEL_DECADES = 0.25
+
+
+class Escort:
+    """A sampler that escorts outer-level teammates when the team is stretched (see module doc)."""
+
+    def __init__(self, inner: Sampler, params: SamplingParams, stretch: float = DEFAULT_STRETCH,
+                 min_on_level: int = DEFAULT_MIN_ON_LEVEL, name: str = "track-escort"):
+        if not 0 < stretch <= 1:
+            raise InputError("stretch", stretch, "a share of d_com in (0, 1]")
+        self.inner, self.params, self.name = inner, params, name
+        self.stretch, self.min_on_level = float(stretch), int(min_on_level)
+        self.team: TeamContext | None = None
+        self.escorting = 0  #: proposals made in escort mode (for diagnostics)
+
+    def bind(self, team: TeamContext) -> None:
+        """Take the team context (index, levels, d_com); passed on to the wrapped sampler."""
+        self.team = team
+        bind_team(self.inner, team)
+
+    def propose(self, map: ProbabilisticMap, position, level: float, rng: np.random.Generator) -> tuple[float, float]:
+        goal = self._escort_goal(map, np.asarray(position, dtype=float), level)
+        if goal is None:
+            return self.inner.propose(map, position, level, rng)
+        self.escorting += 1
+        return goal
+
+    # --- the rule -------------------------------------------------------------------------------
+    def _escort_goal(self, map: ProbabilisticMap, position: np.ndarray, level: float) -> tuple[float, float] | None:
+        team = self.team
+        if team is None or len(team.levels) != team.n_vehicles or len(map) == 0:
+            return None
+        mate = self._farthest_outer_mate(map, position, level)
+        if mate is None or np.hypot(*(mate - position)) < self.stretch * team.d_com:
+            return None
+        if self._on_level_count(map, level) < self.min_on_level:
+            return None
+        step = (mate - position) / np.hypot(*(mate - position)) * self.params.d_act
+        g = team.grid
+        x = float(np.clip(position[0] + step[0], g.xmin + g.dx / 2, g.xmax - g.dx / 2))
+        y = float(np.clip(position[1] + step[1], g.ymin + g.dx / 2, g.ymax - g.dx / 2))
+        iy, ix = g.cell_of(x, y)
+        cx, cy = g.centre_of(iy, ix)
+        return float(cx), float(cy)
+
+    def _farthest_outer_mate(self, map: ProbabilisticMap, position: np.ndarray, level: float) -> np.ndarray | None:
+        """Newest known position of the farthest teammate assigned a lower level, m (or None)."""
+        team = self.team
+        vehicle, t = map.column("vehicle"), map.column("t")
+        xy = np.column_stack([map.column("x"), map.column("y")])
+        best, best_d = None, -math.inf
+        for v, lv in enumerate(team.levels):
+            if v == team.vehicle or not lv < level:
+                continue
+            mine = np.flatnonzero(vehicle == v)
+            if mine.size == 0:
+                continue
+            p = xy[mine[np.argmax(t[mine])]]
+            d = float(np.hypot(*(p - position)))
+            if d > best_d:
+                best, best_d = p, d
+        return best
+
+    def _on_level_count(self, map: ProbabilisticMap, level: float) -> int:
+        """Samples in the map within ``ON_LEVEL_DECADES`` of ``level`` (any vehicle's)."""
+        return int(np.count_nonzero(np.abs(map.column("z") - math.log10(level)) <= ON_LEVEL_DECADES))
+
+
+def make_track_escort(params: SamplingParams) -> Sampler:
+    """``track-escort``: the ``track`` sampler with the escort rule."""
+    from .tracking import make_track
+
+    return Escort(make_track(params), params)
+
+
+ESCORT = {"track-escort": make_track_escort}

@@ -1,0 +1,70 @@
+"""The escort rule: inner-level vehicles step towards a far outer-level teammate once their own
+level is well sampled; otherwise they are the wrapped sampler."""
+
+import numpy as np
+
+from nbtrack.grid import Grid
+from nbtrack.mapping import Sample
+from nbtrack.sampling import SamplingParams, make_sampler
+from nbtrack.sampling.baselines import TeamContext
+from nbtrack.sampling.escort import Escort
+
+GRID = Grid.from_extent(0, 10000, 0, 10000, 10.0)
+PARAMS = SamplingParams()
+
+
+class Fixed:
+    """A stand-in inner sampler that always proposes the same point."""
+
+    def propose(self, map, position, level, rng):
+        return (1005.0, 1005.0)
+
+
+def team_map(on_level: int, mate_at: tuple[float, float]):
+    """A map of vehicle 1 (level 1e-5) with ``on_level`` of its own samples at 1e-5 near (1000, 1000)
+    and one sample of vehicle 0 (level 1e-7) at ``mate_at``."""
+    m = PARAMS.new_map(GRID, 1)
+    for k in range(on_level):
+        m.record(float(k), 1000.0 + 10 * (k % 30), 1000.0 + 10 * (k // 30), -5.0)
+    m.add(Sample(id=(0 << 40) | 0, vehicle=0, t=float(on_level), x=mate_at[0], y=mate_at[1], z=-7.0))
+    return m
+
+
+def escort():
+    e = Escort(Fixed(), PARAMS, stretch=0.85, min_on_level=50)
+    e.bind(TeamContext(1, 2, GRID, d_com=3000.0, levels=(1e-7, 1e-5)))
+    return e
+
+
+def test_steps_towards_a_far_outer_teammate_once_its_level_is_sampled():
+    e = escort()
+    here = np.array([1100.0, 1100.0])
+    x, y = e.propose(team_map(60, (4000.0, 1100.0)), here, 1e-5, np.random.default_rng(0))
+    assert np.hypot(x - here[0], y - here[1]) <= PARAMS.d_act + 10
+    assert x > here[0] + 70 and abs(y - here[1]) <= 10  # towards the teammate, one action range
+    assert e.escorting == 1
+
+
+def test_tracks_its_own_level_when_not_stretched_or_not_yet_sampled():
+    e = escort()
+    rng = np.random.default_rng(0)
+    here = np.array([1100.0, 1100.0])
+    assert e.propose(team_map(60, (2000.0, 1100.0)), here, 1e-5, rng) == (1005.0, 1005.0)  # 900 m < 0.85 d_com
+    assert e.propose(team_map(10, (4000.0, 1100.0)), here, 1e-5, rng) == (1005.0, 1005.0)  # own level unfinished
+    assert e.escorting == 0
+
+
+def test_the_outermost_vehicle_never_escorts():
+    e = Escort(Fixed(), PARAMS, min_on_level=1)
+    e.bind(TeamContext(0, 2, GRID, d_com=3000.0, levels=(1e-7, 1e-5)))
+    m = PARAMS.new_map(GRID, 0)
+    for k in range(5):
+        m.record(float(k), 1000.0 + 10 * k, 1000.0, -7.0)
+    m.add(Sample(id=(1 << 40) | 0, vehicle=1, t=9.0, x=9000.0, y=9000.0, z=-5.0))
+    assert e.propose(m, np.array([1000.0, 1000.0]), 1e-7, np.random.default_rng(0)) == (1005.0, 1005.0)
+
+
+def test_registered_and_bound_through_the_registry():
+    s = make_sampler("track-escort", PARAMS)
+    s.bind(TeamContext(0, 3, GRID, levels=(1e-7, 1e-6, 1e-5)))
+    assert s.team.levels == (1e-7, 1e-6, 1e-5)
