@@ -51,7 +51,7 @@ class Vehicle(_Section):
 class Sampling(_Section):
     """The adaptive sampler (Section III; paper values of IV-D, IV-B)."""
 
-    strategy: str = Field(default="track", description="sampling strategy name (\"paper\": the sampler as printed; see docs/tracking.md)")
+    strategy: str = Field(default="track-escort", description="sampling strategy name (\"paper\": the sampler as printed; see docs/tracking.md)")
     action_range: float = Field(default=90.0, gt=0, description="d_act, half-width of the action area (eq. 15), m")
     impact_range: float = Field(default=90.0, ge=0, description="d_imp, half-width of the impact area (eq. 14), m")
     n_candidates: int = Field(default=6, ge=1, description="n_c, candidates of stage 1")
