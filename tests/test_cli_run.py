@@ -36,3 +36,14 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "control.horizon" in err and "Traceback" not in err
     assert cli.main(["animate", str(tmp_path)]) == 2
+
+
+def test_help_of_every_command(capsys):
+    import pytest
+
+    for argv in ([], ["plume"], ["run"], ["scenario"], ["animate"], ["milp-export"], ["ablate"], ["sweep"],
+                 ["report"]):
+        with pytest.raises(SystemExit) as info:
+            cli.main([*argv, "--help"])
+        assert info.value.code == 0
+        assert "usage: nbtrack" in capsys.readouterr().out

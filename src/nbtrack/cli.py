@@ -268,7 +268,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _add_report(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("report", help="summarise a campaign table: mean ± 95 % CI, box plots, F1 over time")
+    p = sub.add_parser("report", help="summarise a campaign table: mean ± 95 %% CI, box plots, F1 over time")
     p.add_argument("table", type=Path, help="results.csv written by nbtrack sweep")
     p.add_argument("--out", type=Path, help="folder for summary.md and plots (default: the table's)")
     p.add_argument("--no-plots", action="store_true", help="print the summary only")
@@ -287,7 +287,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 # --- parser ------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="nbtrack", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="nbtrack", description=(
+        "Cooperative N-boundary tracking of airborne plumes by a UAV team (Euler et al.): "
+        "run the paper's mission, compare strategies, bring your own plume."))
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", required=True)
     for add in (_add_plume, _add_run, _add_scenario, _add_animate, _add_milp_export, _add_ablate, _add_sweep,
