@@ -48,11 +48,14 @@ def main() -> None:
     ap.add_argument("--team-minutes", type=float, default=20.0, help="simulated minutes per team size")
     ap.add_argument("--teams", default="3,6,12,24", help="team sizes")
     ap.add_argument("--formulation", default="fast", choices=("paper", "fast"))
+    ap.add_argument("--strategy", help="sampling strategy (default: the scenario's)")
     args = ap.parse_args()
 
     field = default_plume()
     base = with_control(scenario.paper_scenario(), formulation=args.formulation)
     base = base.replace(output={"progress": False})
+    if args.strategy:
+        base = base.replace(sampling={**base.sampling.model_dump(), "strategy": args.strategy})
     if args.hours > 0:
         r = mission(base.replace(duration=args.hours * 3600), field)
         mpc = r["mpc"]
@@ -71,14 +74,17 @@ def main() -> None:
               f"{m['min_pair_distance_between_steps_m']:.1f} m)")
     if args.team_minutes > 0:
         print(f"team sizes, {args.team_minutes:g} min simulated each, formulation {args.formulation}")
-        print(f"  {'vehicles':>8} {'wall s':>8} {'ms/vehicle-step':>16} {'ratio':>6} {'MPC p99 ms':>10} {'fallbacks':>9}")
+        print(f"  {'vehicles':>8} {'wall s':>8} {'ms/vehicle-step':>16} {'ratio':>6} {'MPC p99 ms':>10} {'fallbacks':>9}"
+              f" {'min pair m':>10} {'between steps m':>15}")
         ref = None
         for n in (int(s) for s in args.teams.split(",")):
             r = mission(team(n, base).replace(duration=args.team_minutes * 60), field)
             per = r["loop_s"] / (r["steps"] * n) * 1e3
             ref = per if ref is None else ref
+            m = r["metrics"]
             print(f"  {n:>8} {r['loop_s']:>8.1f} {per:>16.3f} {per / ref:>6.2f} {r['mpc']['p99_ms']:>10.2f} "
-                  f"{r['mpc']['fallbacks']:>9}")
+                  f"{r['mpc']['fallbacks']:>9} {m['min_pair_distance_m']:>10.1f} "
+                  f"{m['min_pair_distance_between_steps_m']:>15.1f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ import numpy as np
 from nbtrack import metrics
 from nbtrack.plume import GaussianPlume, default_plume, read_field
 from nbtrack.sampling import make_sampler
-from nbtrack.sampling.harness import HarnessConfig, default_starts, fly, plot_tracks
+from nbtrack.sampling.harness import HarnessConfig, default_starts, fly, fly_team, plot_tracks
 
 
 #: The second plume shape (not tuned on): class C instead of B, another source, wind and turn.
@@ -45,50 +45,27 @@ def seed_range(text: str) -> list[int]:
     return [int(s) for s in text.split(",")]
 
 
-def fly_team(field, name: str, level: float, start, n: int, seed: int, config: HarnessConfig,
-             share: bool = True) -> list[np.ndarray]:
-    """``n`` vehicles on one ``level``, straight-line motion as in the harness, sharing every step.
-
-    Starts 100 m apart along x from ``start``; ``share=False`` keeps the maps separate.
-    Returns each vehicle's sample positions (k, 2) m.
-    """
-    from nbtrack.mapping import Exchange
-    from nbtrack.sampling import SamplingAgent
-    from nbtrack.sampling.harness import _step_towards
-    from nbtrack.sampling.points import PointStatus
-
-    p = config.params
-    agents = [SamplingAgent(p.new_map(field.grid, v), make_sampler(name, p), level, p,
-                            np.random.default_rng([seed, v])) for v in range(n)]
-    exchange = Exchange([a.map for a in agents])
-    pos = np.array([[start[0] + 100.0 * v, start[1]] for v in range(n)])
-    out = [[] for _ in range(n)]
-    for k in range(1, int(round(config.hours * 3600 / config.dt)) + 1):
-        for v, a in enumerate(agents):
-            goal = a.target(*pos[v], (k - 1) * config.dt)
-            pos[v] = _step_towards(*pos[v], goal.x, goal.y, config.v_max * config.dt)
-            if a.observe(field, *pos[v], k * config.dt).status is PointStatus.PROCESSED:
-                out[v].append(pos[v].copy())
-        if share:
-            exchange.share(pos, 1e9)
-    return [np.asarray(o).reshape(-1, 2) for o in out]
-
-
 def team_table(field, names, level: float, start, n: int, seeds, config: HarnessConfig) -> None:
     """Coverage of ``level``'s contour by a team of ``n`` sharing vs not sharing (one vehicle's figure too)."""
     contour = metrics.contour_points(field.log10(), field.grid, math.log10(level), 10.0)
-    print(f"| sampler | team | shared | coverage of {level:g} mean (min) | on-level mean |")
-    print("|---|---|---|---|---|")
+    print(f"| sampler | team | shared | coverage of {level:g} mean (min) | on-level mean "
+          "| nearest teammate, median m | time with a teammate < 100 m |")
+    print("|---|---|---|---|---|---|---|")
     for name in names:
         for share in (True, False):
-            cov, onl = [], []
+            cov, onl, near = [], [], []
             for seed in seeds:
-                xy = fly_team(field, name, level, start, n, seed, config, share)
+                starts = [(start[0] + 100.0 * v, start[1]) for v in range(n)]  # 100 m apart along x
+                flight = fly_team(field, name, level, starts, seed, config, share)
+                xy = flight.sample_xy
+                near.append(flight.nearest_m)
                 allxy = np.concatenate(xy)
                 cov.append(metrics.coverage(contour, allxy))
                 true = np.log10(np.maximum(field.at(allxy[:, 0], allxy[:, 1]), 1e-12))
                 onl.append(metrics.on_level_share(true, level))
-            print(f"| {name} | {n} | {share} | {np.mean(cov):.3f} ({np.min(cov):.3f}) | {np.mean(onl):.3f} |", flush=True)
+            near = np.concatenate(near)
+            print(f"| {name} | {n} | {share} | {np.mean(cov):.3f} ({np.min(cov):.3f}) | {np.mean(onl):.3f} "
+                  f"| {np.median(near):.0f} | {np.mean(near < 100.0):.3f} |", flush=True)
 
 
 def main() -> None:

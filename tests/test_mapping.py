@@ -158,6 +158,8 @@ def same(a, b):
     w = Window(0, 100, 0, 100)
     sa, sb = a.stats(w), b.stats(w)
     assert np.array_equal(sa.precision, sb.precision) and np.array_equal(sa.mean, sb.mean)
+    for v in set(a.column("vehicle").tolist()):  # where each teammate was last seen, whatever the order
+        assert a.last_seen(v) == b.last_seen(v)
 
 
 def consistent(*lists):
@@ -232,3 +234,14 @@ def test_exchange_equals_union_over_components_whatever_the_history(history):
             for i in comp:
                 truth[i] = set(union)
         assert [m.ids for m in maps] == [frozenset(s) for s in truth]
+
+
+def test_last_seen_is_the_newest_sample_of_that_vehicle_whatever_the_arrival_order():
+    m = ProbabilisticMap(GRID, 0)
+    assert m.last_seen(1) is None
+    m.add(Sample(sample_id(1, 1), 1, 20.0, 300.0, 400.0, -7.0))
+    m.add(Sample(sample_id(1, 0), 1, 10.0, 100.0, 200.0, -7.0))  # older, arrives later
+    m.record(30.0, 50.0, 60.0, -8.0)
+    assert m.last_seen(1) == (20.0, 300.0, 400.0)
+    assert m.last_seen(0) == (30.0, 50.0, 60.0)
+    assert m.copy().last_seen(1) == (20.0, 300.0, 400.0)

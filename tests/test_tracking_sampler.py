@@ -11,9 +11,9 @@ from nbtrack.grid import Grid
 from nbtrack.mapping import ProbabilisticMap, Window
 from nbtrack.mapping.gradient import GradientStats, LocalLinearEstimator
 from nbtrack.plume import Field
-from nbtrack.sampling import SAMPLERS, SamplingParams, make_sampler
-from nbtrack.sampling.harness import HarnessConfig, fly
-from nbtrack.sampling.tracking import TRACKING, CrossingScore, crossing_distance, kalman_gain
+from nbtrack.sampling import SAMPLERS, SamplingParams, TeamContext, bind_team, make_sampler
+from nbtrack.sampling.harness import HarnessConfig, fly, fly_team
+from nbtrack.sampling.tracking import TRACKING, CrossingScore, Spread, crossing_distance, kalman_gain
 
 GRID = Grid.from_extent(0.0, 1000.0, 0.0, 1000.0, 10.0)
 POS = (505.0, 505.0)  # centre of cell (50, 50)
@@ -179,3 +179,53 @@ def test_samples_in_one_cell_are_summed_exactly():
     w = Window.around(GRID, *POS, 90.0)
     sa, sb = a.stats(w), b.stats(w)
     assert np.allclose(sa.mean, sb.mean) and np.allclose(sa.grad_x, sb.grad_x) and np.allclose(sa.precision, sb.precision)
+
+
+def team_on_contour(mate_level: float, mate_t: float = 10.0):
+    """Vehicle 0 at POS on the contour, its samples symmetric along it (no way preferred), and the
+    newest sample of vehicle 1 (assigned ``mate_level``) 200 m north on the contour: beyond the
+    freshness kernel's reach of the action area, inside the repulsion's."""
+    m = planar_map(cells(*[(505 - 0.25 * dy + dx, 505 + dy) for dy in (-40, 0, 40) for dx in (-60, 0, 60)]), t=10.0)
+    m.merge(planar_map(cells((455.0, 705.0)), vehicle=1, t=mate_t))
+    team = TeamContext(0, 2, GRID, levels=(LEVEL, mate_level))
+    return m, team
+
+
+def proposals(name, mate_level, mate_t=10.0, seeds=range(8)):
+    out = []
+    for s in seeds:
+        m, team = team_on_contour(mate_level, mate_t)
+        out.append(bind_team(make_sampler(name), team).propose(m, POS, LEVEL, np.random.default_rng(s)))
+    return np.array(out)
+
+
+def test_a_teammate_on_the_same_level_repels_along_the_contour():
+    assert np.all(proposals("track", LEVEL)[:, 1] < 505.0)  # all away from the teammate
+    assert np.any(proposals("track-nospread", LEVEL)[:, 1] > 505.0)  # sharing alone: not so
+    # a teammate on another level, or one last seen long ago (out of range: where it is now is
+    # unknown), changes nothing
+    for level, t in ((1e-6, 10.0), (LEVEL, -400.0)):
+        assert np.array_equal(proposals("track", level, t), proposals("track-nospread", level, t))
+
+
+def test_spread_penalty_is_largest_next_to_the_teammate_and_validated():
+    spread = Spread(radius_m=300.0, weight=8.0)
+    w = Window.around(GRID, 505.0, 505.0, 90.0)
+    pen = spread.penalty(ProbabilisticMap(GRID), w, np.array([[505.0, 505.0]]))
+    assert pen.shape == w.shape
+    assert pen.min() == pytest.approx(-8.0)  # the teammate's own cell
+    assert pen[0, 0] == pytest.approx(-8.0 * math.exp(-90.0 * math.sqrt(2) / 300.0))  # the window's corner
+    with pytest.raises(InputError, match="spread.radius_m"):
+        Spread(radius_m=0.0)
+
+
+def test_two_vehicles_on_one_small_contour_keep_apart():
+    """Two vehicles started 20 m apart on the circle's contour: with the repulsion they spend the
+    flight far apart (the circle is 500 m across); sharing alone lets them fly as a pack."""
+    field = circle_field()
+    config = HarnessConfig(hours=0.25)
+    starts = [(1000.0, 750.0), (1000.0, 770.0)]
+    apart = fly_team(field, "track", LEVEL, starts, 0, config).nearest_m[600:]
+    pack = fly_team(field, "track-nospread", LEVEL, starts, 0, config).nearest_m[600:]
+    assert np.median(apart) >= 250.0
+    assert np.median(pack) < np.median(apart)

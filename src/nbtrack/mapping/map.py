@@ -88,6 +88,7 @@ class ProbabilisticMap:
         self._n = 0
         self._row_of: dict[int, int] = {}
         self._buckets: dict[tuple[int, int], list[int]] = {}
+        self._newest: dict[int, int] = {}  # vehicle -> row of its latest sample (largest t, then id)
         self._own_seq = 0
 
     # --- size and contents ---------------------------------------------------------------
@@ -194,12 +195,27 @@ class ProbabilisticMap:
         lo, hi = self._n, self._n + k
         self._rows[lo:hi] = rows
         b = self._bucket
-        for row, s, cy, cx in zip(range(lo, hi), rows["id"].tolist(), rows["iy"].tolist(), rows["ix"].tolist()):
+        key = self._rows[["t", "id"]]
+        for row, s, cy, cx, v in zip(range(lo, hi), rows["id"].tolist(), rows["iy"].tolist(),
+                                     rows["ix"].tolist(), rows["vehicle"].tolist()):
             self._row_of[s] = row
             self._buckets.setdefault((cy // b, cx // b), []).append(row)
+            if v not in self._newest or tuple(key[row]) > tuple(key[self._newest[v]]):
+                self._newest[v] = row
         self._n = hi
 
     # --- queries ---------------------------------------------------------------------------
+    def last_seen(self, vehicle: int) -> tuple[float, float, float] | None:
+        """``(t, x, y)`` of ``vehicle``'s latest sample in this map (s, m), or None if it has none.
+
+        What this map's owner can know of where a teammate is: its newest shared sample.
+        """
+        row = self._newest.get(int(vehicle))
+        if row is None:
+            return None
+        r = self._rows[row]
+        return float(r["t"]), float(r["x"]), float(r["y"])
+
     def samples_in(self, window: Window) -> SampleView:
         """The samples whose cell lies in ``window`` (which may extend beyond the grid), by id."""
         b = self._bucket

@@ -81,16 +81,12 @@ class Escort:
     def _farthest_outer_mate(self, map: ProbabilisticMap, position: np.ndarray, level: float) -> np.ndarray | None:
         """Newest known position of the farthest teammate assigned a lower level, m (or None)."""
         team = self.team
-        vehicle, t = map.column("vehicle"), map.column("t")
-        xy = np.column_stack([map.column("x"), map.column("y")])
         best, best_d = None, -math.inf
         for v, lv in enumerate(team.levels):
-            if v == team.vehicle or not lv < level:
+            seen = map.last_seen(v) if v != team.vehicle and lv < level else None
+            if seen is None:
                 continue
-            mine = np.flatnonzero(vehicle == v)
-            if mine.size == 0:
-                continue
-            p = xy[mine[np.argmax(t[mine])]]
+            p = np.array(seen[1:])
             d = float(np.hypot(*(p - position)))
             if d > best_d:
                 best, best_d = p, d
@@ -101,11 +97,15 @@ class Escort:
         return int(np.count_nonzero(np.abs(map.column("z") - math.log10(level)) <= ON_LEVEL_DECADES))
 
 
-def make_track_escort(params: SamplingParams) -> Sampler:
-    """``track-escort``: the ``track`` sampler with the escort rule."""
-    from .tracking import make_track
+def make_track_escort(params: SamplingParams, spread: bool = True, name: str = "track-escort") -> Sampler:
+    """``track-escort``: the ``track`` sampler with the escort rule (``spread=False``: without
+    the repulsion of same-level teammates, ``track-nospread`` inside)."""
+    from .tracking import Spread, make_track
 
-    return Escort(make_track(params), params)
+    return Escort(make_track(params, spread=Spread() if spread else None), params, name=name)
 
 
-ESCORT = {"track-escort": make_track_escort}
+ESCORT = {
+    "track-escort": make_track_escort,
+    "track-escort-nospread": lambda p: make_track_escort(p, spread=False, name="track-escort-nospread"),
+}

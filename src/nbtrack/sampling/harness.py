@@ -137,6 +137,46 @@ def fly(field, sampler: Sampler, level: float, start, seed: int, config: Harness
                   agent.proposals, full_ties if two_stage else None)
 
 
+@dataclass(frozen=True)
+class TeamFlight:
+    """A team flown on one level by :func:`fly_team`: each vehicle's sample positions (k, 2) m
+    and, per step, each vehicle's distance to its nearest teammate (steps, n) m."""
+
+    sample_xy: list[np.ndarray]
+    nearest_m: np.ndarray
+
+
+def fly_team(field, name: str, level: float, starts, seed: int, config: HarnessConfig,
+             share: bool = True) -> TeamFlight:
+    """Fly ``len(starts)`` vehicles, all with strategy ``name`` on ``level`` kg m-3, as :func:`fly`
+    does one; the team context is bound (every vehicle assigned ``level``) and, with ``share``,
+    the maps are exchanged every step (all vehicles in range; otherwise never).
+    """
+    from ..mapping import Exchange
+    from .baselines import TeamContext, bind_team
+
+    p, n = config.params, len(starts)
+    agents = [SamplingAgent(p.new_map(field.grid, v),
+                            bind_team(make_sampler(name, p), TeamContext(v, n, field.grid, levels=(level,) * n)),
+                            level, p, np.random.default_rng([seed, v])) for v in range(n)]
+    exchange = Exchange([a.map for a in agents])
+    pos = np.array(starts, dtype=float).reshape(n, 2)
+    out: list[list] = [[] for _ in range(n)]
+    nearest = []
+    for k in range(1, int(round(config.hours * 3600 / config.dt)) + 1):
+        for v, a in enumerate(agents):
+            goal = a.target(*pos[v], (k - 1) * config.dt)
+            pos[v] = _step_towards(*pos[v], goal.x, goal.y, config.v_max * config.dt)
+            if a.observe(field, *pos[v], k * config.dt).status is PointStatus.PROCESSED:
+                out[v].append(pos[v].copy())
+        if share:
+            exchange.share(pos, math.inf)
+        d = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+        np.fill_diagonal(d, np.inf)
+        nearest.append(d.min(axis=1))
+    return TeamFlight([np.asarray(o).reshape(-1, 2) for o in out], np.asarray(nearest).reshape(-1, n))
+
+
 def _all_tied(prop, level: float) -> bool:
     """True if every stage-1 candidate of ``prop`` is equally close to ``level`` (stage 2 is a coin toss)."""
     gap = np.abs(prop.stats.mean.ravel()[prop.candidates] - math.log10(level))

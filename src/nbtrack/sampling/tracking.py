@@ -29,6 +29,13 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
 - search: while no sample in reach is above the floor (nothing known about the plume), stage 1
   is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
   interior, never over the same ground.
+- spreading (:class:`Spread`, teams with several vehicles on one level): stage 1 subtracts
+  ``A exp(-d_m / R)`` for each teammate ``m`` assigned the same level, ``d_m`` the distance from
+  the cell to ``m``'s newest shared sample. Fresh trails alone do not separate such vehicles: a
+  follower sees the unvisited contour just beyond its leader inside its action area and
+  leapfrogs it, so the pair moves as a pack (and, under the MPC, sits at the collision margin).
+  The repulsion turns the follower back; vehicles that meet reverse, so the team shuttles
+  between meeting points like beads on a ring and every stretch keeps being visited.
 
 Strategies (registered in :data:`nbtrack.sampling.SAMPLERS` from :data:`TRACKING`): see there.
 """
@@ -40,8 +47,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mapping import CellStats, ProbabilisticMap
+from ..errors import InputError
+from ..mapping import CellStats, ProbabilisticMap, Window
 from ..mapping.gradient import LocalLinearEstimator
+from .baselines import TeamContext
 from .params import SamplingParams
 from .sampler import Sampler, TwoStageSampler
 
@@ -63,6 +72,13 @@ DEFAULT_TAU_S = 1800.0
 PLUME_SEEN_DECADES = 0.5
 #: Floor of the recency uncertainty ``1 - freshness`` (a just-sampled cell), so its log is finite.
 MIN_UNCERTAINTY = 0.02
+#: Repulsion of same-level teammates (:class:`Spread`): length R, m, and weight A, log units. A
+#: is ~2x the log range of the recency uncertainty (log 0.02 = -3.9), so a teammate within ~R
+#: outweighs an unvisited stretch; R ~ 3 d_act makes the pull across one action area ~3.
+DEFAULT_SPREAD_M = 300.0
+DEFAULT_SPREAD_WEIGHT = 8.0
+#: A teammate's newest sample older than this (relative to this vehicle's own newest) is ignored, s.
+SPREAD_MAX_AGE_S = 300.0
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
 
@@ -119,18 +135,77 @@ class StraddleScore:
         return score
 
 
+@dataclass(frozen=True)
+class Spread:
+    """Repulsion of teammates on the same level (module doc): ``-A sum_m exp(-d_m / R)``.
+
+    ``radius_m`` is R (m), ``weight`` is A (log units of the stage-1 score), ``max_age_s`` (s)
+    drops a teammate whose newest sample is that much older than this vehicle's own newest (out
+    of reach: where it is now is unknown).
+    """
+
+    radius_m: float = DEFAULT_SPREAD_M
+    weight: float = DEFAULT_SPREAD_WEIGHT
+    max_age_s: float = SPREAD_MAX_AGE_S
+
+    def __post_init__(self) -> None:
+        for name in ("radius_m", "weight", "max_age_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(f"spread.{name}", v, "a finite number > 0")
+
+    def mates(self, map: ProbabilisticMap, team: TeamContext, level_log10: float) -> np.ndarray:
+        """Newest known positions (k, 2), m, of the teammates assigned the level ``10**level_log10``."""
+        own = map.last_seen(team.vehicle)
+        now = own[0] if own is not None else -math.inf
+        out = []
+        for v, lv in enumerate(team.levels):
+            seen = map.last_seen(v) if v != team.vehicle and abs(math.log10(lv) - level_log10) < 1e-9 else None
+            if seen is not None and seen[0] >= now - self.max_age_s:
+                out.append(seen[1:])
+        return np.asarray(out, dtype=float).reshape(-1, 2)
+
+    def penalty(self, map: ProbabilisticMap, window: Window, mates: np.ndarray) -> np.ndarray:
+        """``-A sum_m exp(-d_m / R)`` over ``window``'s cells (its shape), log units."""
+        g = map.grid
+        ys, xs = g.y[window.iy0:window.iy1], g.x[window.ix0:window.ix1]
+        out = np.zeros((ys.size, xs.size))
+        for mx, my in mates:
+            out -= self.weight * np.exp(-np.hypot(ys[:, None] - my, xs[None, :] - mx) / self.radius_m)
+        return out
+
+
 class TrackingSampler(TwoStageSampler):
     """The two-stage sampler with a search mode while the plume has not been seen (module doc).
 
-    Parameters are those of :class:`TwoStageSampler`; ``search`` turns the search mode on.
+    Parameters are those of :class:`TwoStageSampler`; ``search`` turns the search mode on;
+    ``spread`` (a :class:`Spread`, or None) repels teammates on the same level once the team is
+    bound (:meth:`bind`; a sampler that knows no team behaves as without it).
     """
 
-    def __init__(self, params: SamplingParams, score, estimator, name: str, search: bool = True):
+    def __init__(self, params: SamplingParams, score, estimator, name: str, search: bool = True,
+                 spread: Spread | None = None):
         super().__init__(params, score, estimator, name)
         self.search = search
+        self.spread = spread
+        self.team: TeamContext | None = None
+
+    def bind(self, team: TeamContext) -> None:
+        """Take the team context (which teammates share this vehicle's level)."""
+        self.team = team
 
     def stage1(self, map: ProbabilisticMap, stats: CellStats, level_log10: float, own: tuple[int, int]) -> np.ndarray:
-        """The score's ranking; in search mode ``log K - dist(cell, area centre) / d_act`` instead."""
+        """The score's ranking (search mode: ``log K - dist(cell, area centre) / d_act``), spread."""
+        score = self._tracking_or_search(map, stats, level_log10, own)
+        if self.spread is None or self.team is None or len(self.team.levels) != self.team.n_vehicles:
+            return score
+        mates = self.spread.mates(map, self.team, level_log10)
+        if mates.size == 0:
+            return score
+        return score + self.spread.penalty(map, stats.window, mates).ravel()
+
+    def _tracking_or_search(self, map: ProbabilisticMap, stats: CellStats, level_log10: float,
+                            own: tuple[int, int]) -> np.ndarray:
         if not self.search or np.any(stats.mean > stats_prior(stats, map) + PLUME_SEEN_DECADES):
             return super().stage1(map, stats, level_log10, own)
         g, w = map.grid, stats.window
@@ -168,10 +243,12 @@ def make_linear_straddle(params: SamplingParams) -> Sampler:
 
 
 def make_track(params: SamplingParams, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
-               recency: bool = True, name: str = "track") -> Sampler:
-    """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode."""
+               recency: bool = True, name: str = "track", spread: Spread | None = Spread()) -> Sampler:
+    """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
+    same-level teammates spread (``spread=None``: not)."""
     score = CrossingScore(params.sigma2, width_m, recency=recency)
-    return TrackingSampler(params, score, _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf), name)
+    estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
+    return TrackingSampler(params, score, estimator, name, spread=spread)
 
 
 #: The tracking strategies by registry name (merged into ``SAMPLERS``):
@@ -181,11 +258,14 @@ def make_track(params: SamplingParams, tau_s: float = DEFAULT_TAU_S, width_m: fl
 #: - ``track-noage``: crossing score with the Kalman gain K as uncertainty, no forgetting;
 #: - ``track-gain``: the same with forgetting (tau = 30 min);
 #: - ``track`` (the default): uncertainty ``1 - freshness`` (how recently the neighbourhood was
-#:   last visited, forgetting tau = 30 min): goes round and comes back.
+#:   last visited, forgetting tau = 30 min): goes round and comes back; teammates on the same
+#:   level repel (:class:`Spread`);
+#: - ``track-nospread``: ``track`` without the repulsion (what sharing alone does).
 TRACKING = {
     "linear": make_linear,
     "linear-straddle": make_linear_straddle,
     "track-noage": lambda p: make_track(p, math.inf, recency=False, name="track-noage"),
     "track-gain": lambda p: make_track(p, recency=False, name="track-gain"),
     "track": make_track,
+    "track-nospread": lambda p: make_track(p, name="track-nospread", spread=None),
 }
