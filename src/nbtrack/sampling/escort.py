@@ -14,6 +14,13 @@ it steps ``d_act`` towards that teammate instead of refining its own contour, so
 outer vehicle go on; otherwise it is the wrapped sampler. Where a teammate is comes from the
 shared map only: the position of its newest sample (what this vehicle can know; sampling points
 are seconds apart, so this lags by about 100 m).
+
+Escorting vehicles all head for the same teammate, so with a :class:`~nbtrack.sampling.tracking.Spread`
+the step is instead the cell of the action area that maximises
+``-PULL |c - mate| / d_act`` plus the spread penalty of *every* other teammate (an escort is
+travel, not tracking: a teammate of any level nearby is one to keep away from). Without
+teammates nearby that is the straight step; with them the escorts fan out instead of converging
+on one line at the collision margin.
 """
 
 from __future__ import annotations
@@ -24,9 +31,11 @@ import numpy as np
 
 from ..errors import InputError
 from ..mapping import ProbabilisticMap
+from ..mapping import Window
 from .baselines import TeamContext, bind_team
 from .params import SamplingParams
-from .sampler import Sampler
+from .sampler import Sampler, random_argmin
+from .tracking import Spread
 
 #: Escort once an outer teammate is this share of d_com away.
 DEFAULT_STRETCH = 0.85
@@ -34,16 +43,20 @@ DEFAULT_STRETCH = 0.85
 DEFAULT_MIN_ON_LEVEL = 300
 #: "On level": within this many decades (SPEC "How we measure").
 ON_LEVEL_DECADES = 0.25
+#: Weight of the distance to the escorted teammate, per d_act, against the spread penalty (the
+#: search mode's pull towards the area centre has the same form).
+ESCORT_PULL = 2.0
 
 
 class Escort:
     """A sampler that escorts outer-level teammates when the team is stretched (see module doc)."""
 
     def __init__(self, inner: Sampler, params: SamplingParams, stretch: float = DEFAULT_STRETCH,
-                 min_on_level: int = DEFAULT_MIN_ON_LEVEL, name: str = "track-escort"):
+                 min_on_level: int = DEFAULT_MIN_ON_LEVEL, name: str = "track-escort",
+                 spread: Spread | None = None):
         if not 0 < stretch <= 1:
             raise InputError("stretch", stretch, "a share of d_com in (0, 1]")
-        self.inner, self.params, self.name = inner, params, name
+        self.inner, self.params, self.name, self.spread = inner, params, name, spread
         self.stretch, self.min_on_level = float(stretch), int(min_on_level)
         self.team: TeamContext | None = None
         self.escorting = 0  #: proposals made in escort mode (for diagnostics)
@@ -54,14 +67,15 @@ class Escort:
         bind_team(self.inner, team)
 
     def propose(self, map: ProbabilisticMap, position, level: float, rng: np.random.Generator) -> tuple[float, float]:
-        goal = self._escort_goal(map, np.asarray(position, dtype=float), level)
+        goal = self._escort_goal(map, np.asarray(position, dtype=float), level, rng)
         if goal is None:
             return self.inner.propose(map, position, level, rng)
         self.escorting += 1
         return goal
 
     # --- the rule -------------------------------------------------------------------------------
-    def _escort_goal(self, map: ProbabilisticMap, position: np.ndarray, level: float) -> tuple[float, float] | None:
+    def _escort_goal(self, map: ProbabilisticMap, position: np.ndarray, level: float,
+                     rng: np.random.Generator) -> tuple[float, float] | None:
         team = self.team
         if team is None or len(team.levels) != team.n_vehicles or len(map) == 0:
             return None
@@ -70,6 +84,9 @@ class Escort:
             return None
         if self._on_level_count(map, level) < self.min_on_level:
             return None
+        others = self.spread.mates(map, team, None) if self.spread is not None else np.zeros((0, 2))
+        if others.size:
+            return self._spread_step(map, position, mate, others, rng)
         step = (mate - position) / np.hypot(*(mate - position)) * self.params.d_act
         g = team.grid
         x = float(np.clip(position[0] + step[0], g.xmin + g.dx / 2, g.xmax - g.dx / 2))
@@ -77,6 +94,17 @@ class Escort:
         iy, ix = g.cell_of(x, y)
         cx, cy = g.centre_of(iy, ix)
         return float(cx), float(cy)
+
+    def _spread_step(self, map: ProbabilisticMap, position: np.ndarray, mate: np.ndarray,
+                     others: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+        """The action-area cell best for ``-PULL |c - mate| / d_act`` + the spread penalty of ``others``."""
+        g, d_act = map.grid, self.params.d_act
+        w = Window.around(g, float(position[0]), float(position[1]), d_act)
+        ys, xs = g.y[w.iy0:w.iy1], g.x[w.ix0:w.ix1]
+        score = -ESCORT_PULL * np.hypot(ys[:, None] - mate[1], xs[None, :] - mate[0]) / d_act
+        score = (score + self.spread.penalty(map, w, others)).ravel()
+        k = random_argmin(-score, rng)
+        return float(xs[k % xs.size]), float(ys[k // xs.size])
 
     def _farthest_outer_mate(self, map: ProbabilisticMap, position: np.ndarray, level: float) -> np.ndarray | None:
         """Newest known position of the farthest teammate assigned a lower level, m (or None)."""
@@ -100,9 +128,10 @@ class Escort:
 def make_track_escort(params: SamplingParams, spread: bool = True, name: str = "track-escort") -> Sampler:
     """``track-escort``: the ``track`` sampler with the escort rule (``spread=False``: without
     the repulsion of same-level teammates, ``track-nospread`` inside)."""
-    from .tracking import Spread, make_track
+    from .tracking import make_track
 
-    return Escort(make_track(params, spread=Spread() if spread else None), params, name=name)
+    sp = Spread() if spread else None
+    return Escort(make_track(params, spread=sp), params, name=name, spread=sp)
 
 
 ESCORT = {

@@ -154,13 +154,15 @@ class Spread:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"spread.{name}", v, "a finite number > 0")
 
-    def mates(self, map: ProbabilisticMap, team: TeamContext, level_log10: float) -> np.ndarray:
-        """Newest known positions (k, 2), m, of the teammates assigned the level ``10**level_log10``."""
+    def mates(self, map: ProbabilisticMap, team: TeamContext, level_log10: float | None) -> np.ndarray:
+        """Newest known positions (k, 2), m, of the teammates assigned the level ``10**level_log10``
+        (``None``: of every teammate)."""
         own = map.last_seen(team.vehicle)
         now = own[0] if own is not None else -math.inf
         out = []
         for v, lv in enumerate(team.levels):
-            seen = map.last_seen(v) if v != team.vehicle and abs(math.log10(lv) - level_log10) < 1e-9 else None
+            same = level_log10 is None or abs(math.log10(lv) - level_log10) < 1e-9
+            seen = map.last_seen(v) if v != team.vehicle and same else None
             if seen is not None and seen[0] >= now - self.max_age_s:
                 out.append(seen[1:])
         return np.asarray(out, dtype=float).reshape(-1, 2)
