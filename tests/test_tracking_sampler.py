@@ -229,3 +229,18 @@ def test_two_vehicles_on_one_small_contour_keep_apart():
     pack = fly_team(field, "track-nospread", LEVEL, starts, 0, config).nearest_m[600:]
     assert np.median(apart) >= 250.0
     assert np.median(pack) < np.median(apart)
+
+
+def test_approach_mode_climbs_the_slope_when_the_level_is_out_of_reach():
+    """Level 1e-5 two decades above the plane at POS: no crossing in the action area, so stage 1
+    ranks by value -- the candidates are uphill (+x), none where the vehicle just sampled."""
+    pts = cells(*[(x, y) for x in (445, 505, 565) for y in (445, 505, 565)])
+    m = planar_map(pts)
+    prop = make_sampler("track").select(m, POS, 1e-5, np.random.default_rng(0))
+    w = prop.stats.window
+    cy, cx = np.divmod(prop.candidates, w.shape[1])
+    assert np.all(GRID.x[w.ix0 + cx] > 505.0 + 20.0)
+    assert prop.x > 525.0 and (prop.x, prop.y) not in pts
+    # the crossing score alone (no approach mode) ranks by the noise of delta = gap / |g| instead
+    old = make_sampler("track-noapproach").select(m, POS, 1e-5, np.random.default_rng(0))
+    assert not np.array_equal(np.sort(old.candidates), np.sort(prop.candidates))

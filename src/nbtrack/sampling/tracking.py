@@ -26,6 +26,13 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   it (the stretch behind has small U) and goes round; with forgetting it comes back on the next
   lap. Samples of teammates lower U as well, so vehicles on one level avoid each other's fresh
   stretches.
+- approach: while every estimate of the action area is more than 0.5 decade from the level (the
+  crossing is out of reach), ``delta`` means nothing -- ``gap / |g|`` over a faint tail 2-4
+  decades below the level is dominated by the noise of the fitted slope, and a vehicle ranked by
+  it circles in place -- so stage 1 is ``log U - |mu - l| / gamma`` over the cells not sampled
+  recently (``U >= 0.5``, the own cell excluded): climb (or descend) the estimated slope, never
+  re-sampling one spot. Without the exclusion a vehicle at the source's cliff, where plane fits
+  across the discontinuity are poor, re-sampled its own cell for minutes.
 - search: while no sample in reach is above the floor (nothing known about the plume), stage 1
   is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
   interior, never over the same ground.
@@ -72,6 +79,10 @@ DEFAULT_TAU_S = 1800.0
 PLUME_SEEN_DECADES = 0.5
 #: Floor of the recency uncertainty ``1 - freshness`` (a just-sampled cell), so its log is finite.
 MIN_UNCERTAINTY = 0.02
+#: Approach mode when every estimate of the action area is this far from the level, decades.
+APPROACH_DECADES = 0.5
+#: In approach mode only cells with at least this uncertainty (not just sampled) are candidates.
+APPROACH_MIN_UNCERTAINTY = 0.5
 #: Repulsion of same-level teammates (:class:`Spread`): length R, m, and weight A, log units. A
 #: is ~2x the log range of the recency uncertainty (log 0.02 = -3.9), so a teammate within ~R
 #: outweighs an unvisited stretch; R ~ 3 d_act makes the pull across one action area ~3.
@@ -100,7 +111,10 @@ class CrossingScore:
 
     ``sigma2`` is the noise variance (log10 units)^2, ``width_m`` is w, ``g_min`` in log10
     units per m, ``gap_decades`` is gamma (``inf`` drops the value-gap factor). Needs :class:`~nbtrack.mapping.gradient.GradientStats` for ``delta``
-    (plain :class:`CellStats` use ``g_min``).
+    (plain :class:`CellStats` use ``g_min``). When every estimate of the window is more than
+    ``approach_decades`` from the level, the *approach* score ``log U - |mu - l| / gamma`` is used
+    instead, over the cells not just sampled (U >= :data:`APPROACH_MIN_UNCERTAINTY`, own cell
+    excluded) -- module doc.
     """
 
     sigma2: float
@@ -108,11 +122,17 @@ class CrossingScore:
     g_min: float = DEFAULT_G_MIN
     recency: bool = False
     gap_decades: float = DEFAULT_GAP_DECADES
+    approach_decades: float = math.inf
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
-        delta = crossing_distance(stats, level_log10, self.g_min)
         gap = np.abs(stats.mean - level_log10) / self.gap_decades
+        if gap.min() * self.gap_decades > self.approach_decades:  # approach: no crossing in reach
+            u = self.uncertainty(stats)
+            score = np.where(u >= APPROACH_MIN_UNCERTAINTY, np.log(u) - gap, -np.inf)
+            score[own_cell[0] - stats.window.iy0, own_cell[1] - stats.window.ix0] = -np.inf
+            return score
+        delta = crossing_distance(stats, level_log10, self.g_min)
         return np.log(self.uncertainty(stats)) - 0.5 * (delta / self.width_m) ** 2 - 0.5 * gap**2
 
     def uncertainty(self, stats: CellStats) -> np.ndarray:
@@ -245,10 +265,12 @@ def make_linear_straddle(params: SamplingParams) -> Sampler:
 
 
 def make_track(params: SamplingParams, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
-               recency: bool = True, name: str = "track", spread: Spread | None = Spread()) -> Sampler:
+               recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
+               approach_decades: float = APPROACH_DECADES) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
-    same-level teammates spread (``spread=None``: not)."""
-    score = CrossingScore(params.sigma2, width_m, recency=recency)
+    same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
+    (``inf``: never)."""
+    score = CrossingScore(params.sigma2, width_m, recency=recency, approach_decades=approach_decades)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
     return TrackingSampler(params, score, estimator, name, spread=spread)
 
@@ -260,8 +282,9 @@ def make_track(params: SamplingParams, tau_s: float = DEFAULT_TAU_S, width_m: fl
 #: - ``track-noage``: crossing score with the Kalman gain K as uncertainty, no forgetting;
 #: - ``track-gain``: the same with forgetting (tau = 30 min);
 #: - ``track`` (the default): uncertainty ``1 - freshness`` (how recently the neighbourhood was
-#:   last visited, forgetting tau = 30 min): goes round and comes back; teammates on the same
-#:   level repel (:class:`Spread`);
+#:   last visited, forgetting tau = 30 min): goes round and comes back; approach mode far from
+#:   the level; teammates on the same level repel (:class:`Spread`);
+#: - ``track-noapproach``: ``track`` without the approach mode;
 #: - ``track-nospread``: ``track`` without the repulsion (what sharing alone does).
 TRACKING = {
     "linear": make_linear,
@@ -270,4 +293,5 @@ TRACKING = {
     "track-gain": lambda p: make_track(p, recency=False, name="track-gain"),
     "track": make_track,
     "track-nospread": lambda p: make_track(p, name="track-nospread", spread=None),
+    "track-noapproach": lambda p: make_track(p, name="track-noapproach", approach_decades=math.inf),
 }
