@@ -71,21 +71,24 @@ def test_registered_and_bound_through_the_registry():
 
 
 def test_escorts_fan_out_instead_of_converging_on_one_line():
-    """Vehicle 1 escorts vehicle 0 (far east); vehicle 2 (another inner level) is 30 m north of it.
-    With the spread rule the step still heads east but away from vehicle 2; without, it is the
-    straight step, whoever is near."""
+    """Vehicle 2 (1e-5) escorts vehicle 0 (1e-7, far east); vehicle 1 (1e-6) is 30 m north of it.
+    With the spread rule the step still heads east but away from vehicle 1 (vehicles yield to
+    lower indices); without, it is the straight step, whoever is near."""
     from nbtrack.sampling.tracking import Spread
 
-    m = team_map(60, (4000.0, 1100.0))
-    m.add(Sample(id=(2 << 40) | 0, vehicle=2, t=60.0, x=1100.0, y=1130.0, z=-6.0))
-    team = TeamContext(1, 3, GRID, d_com=3000.0, levels=(1e-7, 1e-5, 1e-6))
+    m = PARAMS.new_map(GRID, 2)
+    for k in range(60):
+        m.record(float(k), 1000.0 + 10 * (k % 30), 1000.0 + 10 * (k // 30), -5.0)
+    m.add(Sample(id=(0 << 40) | 0, vehicle=0, t=60.0, x=4000.0, y=1100.0, z=-7.0))
+    m.add(Sample(id=(1 << 40) | 0, vehicle=1, t=60.0, x=1100.0, y=1130.0, z=-6.0))
+    team = TeamContext(2, 3, GRID, d_com=3000.0, levels=(1e-7, 1e-6, 1e-5))
     here = np.array([1100.0, 1100.0])
     fan = Escort(Fixed(), PARAMS, min_on_level=50, spread=Spread())
     fan.bind(team)
     x, y = fan.propose(m, here, 1e-5, np.random.default_rng(0))
-    assert x > here[0] + 30 and y < here[1] - 30  # east, and south: away from vehicle 2
+    assert x > here[0] + 30 and y < here[1] - 30  # east, and south: away from vehicle 1
     assert np.hypot(x - here[0], y - here[1]) <= PARAMS.d_act * np.sqrt(2) + 10
-    straight = escort()
+    straight = Escort(Fixed(), PARAMS, min_on_level=50)
     straight.bind(team)
     x, y = straight.propose(m, here, 1e-5, np.random.default_rng(0))
     assert x > here[0] + 70 and abs(y - here[1]) <= 10

@@ -181,20 +181,24 @@ def test_samples_in_one_cell_are_summed_exactly():
     assert np.allclose(sa.mean, sb.mean) and np.allclose(sa.grad_x, sb.grad_x) and np.allclose(sa.precision, sb.precision)
 
 
-def team_on_contour(mate_level: float, mate_t: float = 10.0):
-    """Vehicle 0 at POS on the contour, its samples symmetric along it (no way preferred), and the
-    newest sample of vehicle 1 (assigned ``mate_level``) 200 m north on the contour: beyond the
-    freshness kernel's reach of the action area, inside the repulsion's."""
-    m = planar_map(cells(*[(505 - 0.25 * dy + dx, 505 + dy) for dy in (-40, 0, 40) for dx in (-60, 0, 60)]), t=10.0)
-    m.merge(planar_map(cells((455.0, 705.0)), vehicle=1, t=mate_t))
-    team = TeamContext(0, 2, GRID, levels=(LEVEL, mate_level))
-    return m, team
+def team_on_contour(mate_level: float, mate_t: float = 10.0, me: int = 1):
+    """Vehicle ``me`` at POS on the contour, its samples symmetric along it (no way preferred), and
+    the newest sample of its teammate (the other of vehicles 0, 1; assigned ``mate_level``) 200 m
+    north on the contour: beyond the freshness kernel's reach of the action area, inside the
+    repulsion's."""
+    mate = 1 - me
+    m = planar_map(cells(*[(505 - 0.25 * dy + dx, 505 + dy) for dy in (-40, 0, 40) for dx in (-60, 0, 60)]),
+                   t=10.0, vehicle=me)
+    m.merge(planar_map(cells((455.0, 705.0)), vehicle=mate, t=mate_t))
+    levels = [LEVEL, LEVEL]
+    levels[mate] = mate_level
+    return m, TeamContext(me, 2, GRID, levels=tuple(levels))
 
 
-def proposals(name, mate_level, mate_t=10.0, seeds=range(8)):
+def proposals(name, mate_level, mate_t=10.0, seeds=range(8), me=1):
     out = []
     for s in seeds:
-        m, team = team_on_contour(mate_level, mate_t)
+        m, team = team_on_contour(mate_level, mate_t, me)
         out.append(bind_team(make_sampler(name), team).propose(m, POS, LEVEL, np.random.default_rng(s)))
     return np.array(out)
 
@@ -206,6 +210,18 @@ def test_a_teammate_on_the_same_level_repels_along_the_contour():
     # unknown), changes nothing
     for level, t in ((1e-6, 10.0), (LEVEL, -400.0)):
         assert np.array_equal(proposals("track", level, t), proposals("track-nospread", level, t))
+    assert np.all(proposals("track", LEVEL, me=0)[:, 1] < 505.0)  # the same for vehicle 0
+
+
+def test_of_two_vehicles_in_one_spot_only_the_higher_index_yields():
+    """Same newest sample cell, one shared map: mirror-image penalties would keep the pair
+    together, so only vehicle 1 is repelled."""
+    spread = Spread()
+    m = planar_map(cells((505.0, 505.0)), t=10.0, vehicle=0)
+    m.merge(planar_map(cells((505.0, 505.0)), t=10.0, vehicle=1))
+    levels = (LEVEL, LEVEL)
+    assert spread.mates(m, TeamContext(0, 2, GRID, levels=levels), math.log10(LEVEL)).size == 0
+    assert spread.mates(m, TeamContext(1, 2, GRID, levels=levels), math.log10(LEVEL)).tolist() == [[505.0, 505.0]]
 
 
 def test_spread_penalty_is_largest_next_to_the_teammate_and_validated():

@@ -38,7 +38,13 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   interior, never over the same ground.
 - spreading (:class:`Spread`, teams with several vehicles on one level): stage 1 subtracts
   ``A exp(-d_m / R)`` for each teammate ``m`` assigned the same level, ``d_m`` the distance from
-  the cell to ``m``'s newest shared sample. Fresh trails alone do not separate such vehicles: a
+  the cell to ``m``'s newest shared sample (for *every* teammate while travelling, i.e. in search
+  or approach mode: a team that starts together otherwise flies into the plume as one dense
+  swarm, every pair coupled in the MPC). Two vehicles whose newest samples share a cell (the
+  harness lets vehicles coincide; the MPC keeps them 20 m apart) see mirror-image penalties on
+  one shared map and would make the same choice for ever, so there only the one of higher index
+  is repelled. (Yielding only to lower indices everywhere, as in prioritised planning, halves
+  the mutual push: 24 vehicles then piled up at the source, 7-9 within 120 m, pairs at 6 m.) Fresh trails alone do not separate such vehicles: a
   follower sees the unvisited contour just beyond its leader inside its action area and
   leapfrogs it, so the pair moves as a pack (and, under the MPC, sits at the collision margin).
   The repulsion turns the follower back; vehicles that meet reverse, so the team shuttles
@@ -127,13 +133,17 @@ class CrossingScore:
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
         gap = np.abs(stats.mean - level_log10) / self.gap_decades
-        if gap.min() * self.gap_decades > self.approach_decades:  # approach: no crossing in reach
+        if self.approaching(stats, level_log10):
             u = self.uncertainty(stats)
             score = np.where(u >= APPROACH_MIN_UNCERTAINTY, np.log(u) - gap, -np.inf)
             score[own_cell[0] - stats.window.iy0, own_cell[1] - stats.window.ix0] = -np.inf
             return score
         delta = crossing_distance(stats, level_log10, self.g_min)
         return np.log(self.uncertainty(stats)) - 0.5 * (delta / self.width_m) ** 2 - 0.5 * gap**2
+
+    def approaching(self, stats: CellStats, level_log10: float) -> bool:
+        """True when every estimate of the window is more than ``approach_decades`` from the level."""
+        return bool(np.min(np.abs(stats.mean - level_log10)) > self.approach_decades)
 
     def uncertainty(self, stats: CellStats) -> np.ndarray:
         """K (Kalman gain) or, with ``recency``, ``1 - freshness`` (floored at :data:`MIN_UNCERTAINTY`)."""
@@ -175,16 +185,20 @@ class Spread:
                 raise InputError(f"spread.{name}", v, "a finite number > 0")
 
     def mates(self, map: ProbabilisticMap, team: TeamContext, level_log10: float | None) -> np.ndarray:
-        """Newest known positions (k, 2), m, of the teammates assigned the level ``10**level_log10``
-        (``None``: of every teammate)."""
+        """Newest known positions (k, 2), m, of the teammates assigned the level
+        ``10**level_log10`` (``None``: of every level); a teammate of higher index whose newest
+        sample lies in this vehicle's own newest sample's cell is left out (it yields)."""
         own = map.last_seen(team.vehicle)
         now = own[0] if own is not None else -math.inf
         out = []
         for v, lv in enumerate(team.levels):
             same = level_log10 is None or abs(math.log10(lv) - level_log10) < 1e-9
             seen = map.last_seen(v) if v != team.vehicle and same else None
-            if seen is not None and seen[0] >= now - self.max_age_s:
-                out.append(seen[1:])
+            if seen is None or seen[0] < now - self.max_age_s:
+                continue
+            if v > team.vehicle and own is not None and max(abs(seen[1] - own[1]), abs(seen[2] - own[2])) < map.grid.dx / 2:
+                continue  # one spot, one shared map: mirror-image choices unless one yields
+            out.append(seen[1:])
         return np.asarray(out, dtype=float).reshape(-1, 2)
 
     def penalty(self, map: ProbabilisticMap, window: Window, mates: np.ndarray) -> np.ndarray:
@@ -217,19 +231,22 @@ class TrackingSampler(TwoStageSampler):
         self.team = team
 
     def stage1(self, map: ProbabilisticMap, stats: CellStats, level_log10: float, own: tuple[int, int]) -> np.ndarray:
-        """The score's ranking (search mode: ``log K - dist(cell, area centre) / d_act``), spread."""
-        score = self._tracking_or_search(map, stats, level_log10, own)
+        """The score's ranking (search mode: ``log K - dist(cell, area centre) / d_act``), spread:
+        while tracking, away from teammates on the same level; while travelling (search or
+        approach mode), away from every teammate."""
+        searching = self.search and not np.any(stats.mean > stats_prior(stats, map) + PLUME_SEEN_DECADES)
+        score = self._search_score(map, stats) if searching else super().stage1(map, stats, level_log10, own)
         if self.spread is None or self.team is None or len(self.team.levels) != self.team.n_vehicles:
             return score
-        mates = self.spread.mates(map, self.team, level_log10)
+        approaching = getattr(self.score, "approaching", None)
+        travelling = searching or (approaching is not None and approaching(stats, level_log10))
+        mates = self.spread.mates(map, self.team, None if travelling else level_log10)
         if mates.size == 0:
             return score
         return score + self.spread.penalty(map, stats.window, mates).ravel()
 
-    def _tracking_or_search(self, map: ProbabilisticMap, stats: CellStats, level_log10: float,
-                            own: tuple[int, int]) -> np.ndarray:
-        if not self.search or np.any(stats.mean > stats_prior(stats, map) + PLUME_SEEN_DECADES):
-            return super().stage1(map, stats, level_log10, own)
+    def _search_score(self, map: ProbabilisticMap, stats: CellStats) -> np.ndarray:
+        """``log K - dist(cell, work-area centre) / d_act`` (flat)."""
         g, w = map.grid, stats.window
         cy, cx = (g.ymin + g.ymax) / 2, (g.xmin + g.xmax) / 2
         ys, xs = g.y[w.iy0:w.iy1], g.x[w.ix0:w.ix1]
