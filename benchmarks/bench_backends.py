@@ -73,7 +73,7 @@ def scip_solve(path: Path, gap: float) -> tuple[float, float]:
     t0 = time.perf_counter()
     m.optimize()
     dt = time.perf_counter() - t0
-    if m.getStatus() != "optimal":
+    if m.getStatus() not in ("optimal", "gaplimit"):  # gaplimit: optimal within limits/gap
         raise RuntimeError(f"SCIP on {path.name}: {m.getStatus()}")
     return dt, float(m.getObjVal())
 
