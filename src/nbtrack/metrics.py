@@ -18,10 +18,10 @@ from dataclasses import asdict, dataclass
 import contourpy
 import numpy as np
 from scipy.interpolate import LinearNDInterpolator
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import QhullError, cKDTree
 
 from .grid import Grid
+from .mapping.sharing import comm_components
 
 #: Tolerance of "on level", in decades: |log10 c - log10 l| <= ON_LEVEL_DECADES.
 ON_LEVEL_DECADES = 0.25
@@ -216,11 +216,9 @@ def pair_distances(positions: np.ndarray) -> np.ndarray:
 
 
 def is_connected(positions: np.ndarray, comm_range: float) -> bool:
-    """True when the range graph (edges for distance <= ``comm_range`` m) is connected."""
-    if len(positions) <= 1:
-        return True
-    n, _ = connected_components(pair_distances(positions) <= comm_range, directed=False)
-    return n == 1
+    """True when the range graph (edges for distance <= ``comm_range`` m) is connected (the
+    graph the maps are shared over, :func:`~nbtrack.mapping.sharing.comm_components`)."""
+    return len(comm_components(positions, comm_range)) <= 1
 
 
 def min_distance_between_steps(p0, v0, a, dt: float, substeps: int = 20) -> float:
