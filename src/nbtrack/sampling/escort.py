@@ -32,6 +32,7 @@ import numpy as np
 from ..errors import InputError
 from ..mapping import ProbabilisticMap
 from ..mapping import Window
+from ..metrics import ON_LEVEL_DECADES
 from .baselines import TeamContext, bind_team
 from .params import SamplingParams
 from .sampler import Sampler, random_argmin
@@ -41,8 +42,6 @@ from .tracking import Spread
 DEFAULT_STRETCH = 0.85
 #: Own level counts as well sampled after this many on-level samples in the map.
 DEFAULT_MIN_ON_LEVEL = 300
-#: "On level": within this many decades (SPEC "How we measure").
-ON_LEVEL_DECADES = 0.25
 #: Weight of the distance to the escorted teammate, per d_act, against the spread penalty (the
 #: search mode's pull towards the area centre has the same form).
 ESCORT_PULL = 2.0

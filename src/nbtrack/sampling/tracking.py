@@ -63,6 +63,7 @@ import numpy as np
 from ..errors import InputError
 from ..mapping import CellStats, ProbabilisticMap, Window
 from ..mapping.gradient import LocalLinearEstimator
+from ..metrics import ON_LEVEL_DECADES
 from .baselines import TeamContext
 from .params import SamplingParams
 from .sampler import Sampler, TwoStageSampler
@@ -129,10 +130,11 @@ class CrossingScore:
     recency: bool = False
     gap_decades: float = DEFAULT_GAP_DECADES
     approach_decades: float = math.inf
+    cell_resolution: bool = False
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
-        gap = np.abs(stats.mean - level_log10) / self.gap_decades
+        gap = np.abs(stats.mean - level_log10) / self.value_scale(stats)
         if self.approaching(stats, level_log10):
             u = self.uncertainty(stats)
             score = np.where(u >= APPROACH_MIN_UNCERTAINTY, np.log(u) - gap, -np.inf)
@@ -140,6 +142,20 @@ class CrossingScore:
             return score
         delta = crossing_distance(stats, level_log10, self.g_min)
         return np.log(self.uncertainty(stats)) - 0.5 * (delta / self.width_m) ** 2 - 0.5 * gap**2
+
+    def value_scale(self, stats: CellStats):
+        """gamma; with ``cell_resolution``, at least the change of the estimate across half a cell,
+        ``|g| dx / 2`` (capped at the on-level band, 0.25 decade), decades.
+
+        Where the slope is a cliff (the plume's edge at the source: from the floor to 1e-5 within
+        a cell or two) no cell centre lies within gamma of the level; without this the stretch
+        of cells that happen to be close holds the vehicle: held-out mission seed 5, whose 1e-7
+        vehicle shuttled over 60 m at the source for 5.5 h.
+        """
+        if not self.cell_resolution or getattr(stats, "grad_x", None) is None:
+            return self.gap_decades
+        half_cell = np.hypot(stats.grad_x, stats.grad_y) * (stats.dx / 2)
+        return np.maximum(self.gap_decades, np.minimum(half_cell, ON_LEVEL_DECADES))
 
     def approaching(self, stats: CellStats, level_log10: float) -> bool:
         """True when every estimate of the window is more than ``approach_decades`` from the level."""
@@ -283,11 +299,12 @@ def make_linear_straddle(params: SamplingParams) -> Sampler:
 
 def make_track(params: SamplingParams, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
-               approach_decades: float = APPROACH_DECADES) -> Sampler:
+               approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
     (``inf``: never)."""
-    score = CrossingScore(params.sigma2, width_m, recency=recency, approach_decades=approach_decades)
+    score = CrossingScore(params.sigma2, width_m, recency=recency, approach_decades=approach_decades,
+                          cell_resolution=cell_resolution)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
     return TrackingSampler(params, score, estimator, name, spread=spread)
 
