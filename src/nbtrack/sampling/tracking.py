@@ -36,6 +36,24 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
 - search: while no sample in reach is above the floor (nothing known about the plume), stage 1
   is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
   interior, never over the same ground.
+- spreading (:class:`Spread`, teams with several vehicles on one level): fresh trails alone do
+  not separate vehicles on one level -- a follower sees the unvisited contour just beyond its
+  leader inside its action area and leapfrogs it, so the pair moves as a pack (and, under the
+  MPC, sits at the collision margin). So stage 1 subtracts ``A exp(-d_m / R)`` for each teammate
+  ``m`` assigned the same level, ``d_m`` the distance from the cell to ``m``'s newest shared
+  sample: the follower turns back, vehicles that meet reverse, and the team shuttles between
+  meeting points like beads on a ring, every stretch still visited. While travelling (search or
+  approach mode) *every* teammate repels: a team that starts together otherwise flies into the
+  plume as one dense swarm, every pair coupled in the MPC. Two vehicles whose newest samples
+  share a cell (the harness lets vehicles coincide; the MPC keeps them 20 m apart) see
+  mirror-image penalties on one shared map and would choose alike for ever, so there only the
+  one of higher index is repelled. (Yielding only to lower indices everywhere, as in
+  prioritised planning, halves the mutual push: 24 vehicles then piled up at the source, 7-9
+  within 120 m, pairs at 6 m.)
+- the value gap at the grid's resolution (``cell_resolution``, :meth:`CrossingScore.value_scale`).
+- search: while no sample in reach is above the floor (nothing known about the plume), stage 1
+  is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
+  interior, never over the same ground.
 - spreading (:class:`Spread`, teams with several vehicles on one level): stage 1 subtracts
   ``A exp(-d_m / R)`` for each teammate ``m`` assigned the same level, ``d_m`` the distance from
   the cell to ``m``'s newest shared sample (for *every* teammate while travelling, i.e. in search
