@@ -379,6 +379,8 @@ class RelaxedLP:
         _pass(self._h, MILPArrays(**{**m.__dict__, "integrality": np.zeros_like(m.integrality)}),
               m.col_lb, m.col_ub)
         self._bin = np.flatnonzero(m.integrality).astype(np.int32)
+        if not np.array_equal(self._bin, np.sort(m.d_cols.ravel())):  # step by step, for the branching
+            raise AssertionError("the binaries of the template must be its d_cols, laid out by step")
         self._pos = np.full(m.n_cols, -1, dtype=np.int64)
         self._pos[self._bin] = np.arange(len(self._bin))
         self._x0 = m.x_cols[0].astype(np.int32)
@@ -477,11 +479,15 @@ class RelaxedLP:
             if np.isfinite(best) and obj >= best - (1e-9 + gap * abs(best)):
                 continue
             b = x[self._bin]
-            frac = np.abs(b - np.rint(b))
-            j = int(np.argmax(frac))
-            if frac[j] <= _INT_TOL:
+            fractional = np.flatnonzero(np.abs(b - np.rint(b)) > _INT_TOL)
+            if fractional.size == 0:
                 best, best_x = obj, x
                 continue
+            # branch on the earliest prediction step's fractional binary (the binaries are laid
+            # out step by step): fixing the first steps' conditions settles the later ones;
+            # measured on 37 near-collision states: median 22 nodes against 30 for the most
+            # fractional binary, at most 86 against 401 (the node limit)
+            j = int(fractional[0])
             if nodes == 1:  # root: try the heuristic's guess for an early incumbent
                 nodes += 1
                 hs, hobj, hx = self.run(*self.heuristic(x, lb, ub))
