@@ -30,13 +30,12 @@ import math
 import numpy as np
 
 from ..errors import InputError
-from ..mapping import ProbabilisticMap
-from ..mapping import Window
+from ..mapping import ProbabilisticMap, Window
 from ..metrics import ON_LEVEL_DECADES
 from .baselines import TeamContext, bind_team
 from .params import SamplingParams
 from .sampler import Sampler, random_argmin
-from .tracking import Spread
+from .tracking import Spread, make_track
 
 #: Escort once an outer teammate is this share of d_com away.
 DEFAULT_STRETCH = 0.85
@@ -127,8 +126,6 @@ class Escort:
 def make_track_escort(params: SamplingParams, spread: bool = True, name: str = "track-escort") -> Sampler:
     """``track-escort``: the ``track`` sampler with the escort rule (``spread=False``: without
     the repulsion of same-level teammates, ``track-nospread`` inside)."""
-    from .tracking import make_track
-
     sp = Spread() if spread else None
     return Escort(make_track(params, spread=sp), params, name=name, spread=sp)
 
