@@ -23,11 +23,17 @@ epsilon in eqs. 6, 10, 12) with far fewer binaries:
    penalties the relaxation is usually integral at the root; otherwise a depth-first
    branch and bound over the few free binaries finishes the job, and past a node limit
    HiGHS's MIP solver gets the reduced model (binaries fixed, rows dropped).
+5. **Warm starts from a similar step** (:class:`WarmPool`): each LP size keeps a few
+   copies of its persistent model, and a step runs on the copy whose last step looked most
+   like this one, so the dual simplex restarts from the basis of a similar problem (a
+   vehicle whose partner changes, or that alternates between coupled and alone, does not
+   restart from an unrelated basis).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
@@ -40,6 +46,18 @@ from .tracking import Layout, Plan, TrackingModel, build_tracking_model, directi
 _SAFETY = 1e-6  # m added to the reach bounds against round-off
 
 
+@lru_cache(maxsize=16)
+def _reach_constants(params: MPCParams) -> tuple:
+    """What :func:`reach_bounds` needs that depends on the parameters only."""
+    p = params
+    s, c = directions(p.n_gamma)
+    k = np.arange(p.N, dtype=float)
+    r1 = 0.5 * p.a_max * p.T_s ** 2 * k ** 2                   # (N,)
+    box_lo = np.minimum(s * p.xmin, s * p.xmax) + np.minimum(c * p.ymin, c * p.ymax)
+    box_hi = np.maximum(s * p.xmin, s * p.xmax) + np.maximum(c * p.ymin, c * p.ymax)
+    return s, c, k * p.T_s, r1[:, None, None], box_lo, box_hi, k * p.T_s * p.a_max
+
+
 def reach_bounds(states: np.ndarray, params: MPCParams) -> tuple[np.ndarray, np.ndarray]:
     """Bounds (lo, hi), each (N, n, n_gamma), of ``e_gamma . p_v^k`` for k = 0..N-1 (m).
 
@@ -49,24 +67,20 @@ def reach_bounds(states: np.ndarray, params: MPCParams) -> tuple[np.ndarray, np.
     area. All three hold for every feasible plan, so the bounds are valid.
     """
     p = params
+    s, c, kT, r1, box_lo, box_hi, jTa = _reach_constants(p)
     st = np.asarray(states, dtype=float).reshape(-1, 4)
-    s, c = directions(p.n_gamma)
-    k = np.arange(p.N, dtype=float)
     T = p.T_s
     p0 = st[:, 0:1] * s + st[:, 1:2] * c                        # (n, g)
     v0 = st[:, 2:3] * s + st[:, 3:4] * c
     spd0 = np.hypot(st[:, 2], st[:, 3])                          # (n,)
-    j = np.arange(p.N, dtype=float)
-    spd = np.minimum(spd0[:, None] + j * T * p.a_max, p.v_max)   # (n, N) bound on |v^j|
+    spd = np.minimum(spd0[:, None] + jTa, p.v_max)               # (n, N) bound on |v^j|
     spd[:, 0] = spd0
     step = T * spd + 0.5 * T * T * p.a_max
-    r2 = np.concatenate([np.zeros((st.shape[0], 1)), np.cumsum(step, axis=1)[:, :-1]], axis=1)
-    r1 = 0.5 * p.a_max * T * T * k ** 2                          # (N,)
-    c1 = p0[None] + (k * T)[:, None, None] * v0[None]            # (N, n, g)
-    lo = np.maximum(c1 - r1[:, None, None], p0[None] - r2.T[:, :, None])
-    hi = np.minimum(c1 + r1[:, None, None], p0[None] + r2.T[:, :, None])
-    box_lo = np.minimum(s * p.xmin, s * p.xmax) + np.minimum(c * p.ymin, c * p.ymax)
-    box_hi = np.maximum(s * p.xmin, s * p.xmax) + np.maximum(c * p.ymin, c * p.ymax)
+    r2 = np.zeros_like(step)
+    np.cumsum(step[:, :-1], axis=1, out=r2[:, 1:])
+    c1 = p0[None] + kT[:, None, None] * v0[None]                 # (N, n, g)
+    lo = np.maximum(c1 - r1, p0[None] - r2.T[:, :, None])
+    hi = np.minimum(c1 + r1, p0[None] + r2.T[:, :, None])
     lo[1:] = np.maximum(lo[1:], box_lo)
     hi[1:] = np.minimum(hi[1:], box_hi)
     return lo - _SAFETY, hi + _SAFETY
@@ -98,6 +112,13 @@ class Pruning:
     def constant(self) -> int:
         """Number of penalised binaries fixed to 1 (each costs q_delta)."""
         return int(self.com_one.sum() + self.col_one.sum())
+
+    def subset(self, vehicles: list[int], n: int) -> "Pruning":
+        """The pruning of the sub-subsystem ``vehicles`` (sorted) of an ``n``-vehicle one:
+        the same bounds, so the same fixings, as :func:`prune` of those vehicles alone."""
+        index = {pq: q for q, pq in enumerate(pairs(n))}
+        sel = [index[(vehicles[a], vehicles[b])] for a, b in pairs(len(vehicles))]
+        return Pruning(*(getattr(self, f.name)[:, sel] for f in fields(self)))
 
     def coupled_pairs(self) -> np.ndarray:
         """Per pair: True when a binary of it is still free at some step."""
@@ -197,21 +218,76 @@ def implied_plan(model: TrackingModel, sol: np.ndarray) -> Plan:
     return Plan(plan.states, plan.inputs, plan.d, b_com, b_colg, b_colg.min(axis=2))
 
 
+def warm_feature(states: np.ndarray, targets: np.ndarray, params: MPCParams) -> np.ndarray:
+    """What shapes a step's optimal basis, as one vector for choosing a warm start.
+
+    Per vehicle: the target offset divided by ``max(|offset|, R)`` with R = v_max T N (m,
+    the distance one horizon can fly), and v / v_max; per pair i < j: the unit vector
+    from i to j. Every entry lies in [-1, 1] (dimensionless).
+    """
+    st = np.asarray(states, dtype=float).reshape(-1, 4)
+    off = np.asarray(targets, dtype=float).reshape(-1, 2) - st[:, :2]
+    reach = params.v_max * params.T_s * params.N
+    parts = [off / np.maximum(np.hypot(off[:, 0], off[:, 1]), reach)[:, None],
+             st[:, 2:] / params.v_max]
+    if st.shape[0] > 1:
+        ii, jj = np.triu_indices(st.shape[0], k=1)
+        w = st[jj, :2] - st[ii, :2]
+        parts.append(w / np.maximum(np.hypot(w[:, 0], w[:, 1]), 1e-9)[:, None])
+    return np.concatenate([a.ravel() for a in parts])
+
+
+class WarmPool:
+    """Up to ``size`` copies of one persistent solver, each remembering the
+    :func:`warm_feature` of the step it solved last.
+
+    :meth:`pick` returns the copy whose step is nearest (largest entry difference); a new
+    copy is made while fewer than ``size`` exist and none is within ``match``. Only the
+    starting basis depends on the choice, never the problem solved.
+    """
+
+    def __init__(self, make, size: int = 8, match: float = 0.1):
+        if size < 1:
+            raise ValueError("WarmPool size must be >= 1")
+        self._make, self.size, self.match = make, int(size), float(match)
+        self._features = np.zeros((0, 0))
+        self._solvers: list = []
+
+    def __len__(self) -> int:
+        return len(self._solvers)
+
+    def pick(self, feature: np.ndarray):
+        """The copy to solve the step described by ``feature`` with (made if needed)."""
+        if self._solvers:
+            gaps = np.max(np.abs(self._features - feature), axis=1)
+            i = int(np.argmin(gaps))
+            if gaps[i] <= self.match or len(self._solvers) >= self.size:
+                self._features[i] = feature
+                return self._solvers[i]
+            self._features = np.vstack([self._features, feature])
+        else:
+            self._features = feature[None, :].copy()
+        self._solvers.append(self._make())
+        return self._solvers[-1]
+
+
 class FastFormulation:
     """Exact fast step solver for one subsystem size (see the module docstring).
 
     ``decompose=False`` always solves the whole subsystem (its objective is then the
     paper's optimum); with ``decompose=True`` the objective covers only the controlled
     vehicle's component. ``max_nodes`` bounds the own branch and bound before HiGHS's MIP
-    solver takes over.
+    solver takes over. ``pools`` holds the :class:`WarmPool` of each LP size (keyed by the
+    number of vehicles; 1 is the own LP); one vehicle's formulations of every subsystem
+    size may share it, with ``params.warm_starts`` copies per LP size.
     """
 
     def __init__(self, model: TrackingModel, params: MPCParams, decompose: bool = True,
-                 templates: dict[int, FastTemplate] | None = None, max_nodes: int = 400):
+                 templates: dict[int, FastTemplate] | None = None, max_nodes: int = 400,
+                 pools: dict[int, WarmPool] | None = None):
         self.params, self.n, self.decompose, self.max_nodes = params, model.n, decompose, max_nodes
         self._templates = {} if templates is None else templates
-        self._lps: dict[int, RelaxedLP] = {}
-        self._own_lp: HighsSolver | None = None
+        self._pools = {} if pools is None else pools
         self._one = build_tracking_model(1, params) if model.n > 1 else model
         self.n_binaries = 0
         self.last_plan: Plan | None = None
@@ -223,10 +299,16 @@ class FastFormulation:
             self._templates[n] = FastTemplate(n, self.params)
         return self._templates[n]
 
-    def _lp(self, n: int) -> RelaxedLP:
-        if n not in self._lps:
-            self._lps[n] = RelaxedLP(self._template(n), self.params)
-        return self._lps[n]
+    def _pool(self, n: int) -> WarmPool:
+        if n not in self._pools:
+            if n == 1:
+                milp, p = self._one.milp, self.params
+                make = lambda: HighsSolver(milp, p.time_limit_s, p.mip_rel_gap)  # noqa: E731
+            else:
+                tpl = self._template(n)
+                make = lambda: RelaxedLP(tpl, self.params)  # noqa: E731
+            self._pools[n] = WarmPool(make, self.params.warm_starts)
+        return self._pools[n]
 
     def _component(self, pr: Pruning, own: int) -> list[int]:
         """Vehicles coupled to ``own`` through free binaries (sorted)."""
@@ -281,7 +363,7 @@ class FastFormulation:
         if self.decompose and pr is not None:
             vehicles = self._component(pr, own)
             if len(vehicles) < self.n:
-                pr = prune(st[vehicles], self.params) if len(vehicles) > 1 else None
+                pr = pr.subset(vehicles, self.n) if len(vehicles) > 1 else None
         if pr is None:
             res, u = self._solve_alone(st[own], tg[own], own)
         else:
@@ -292,11 +374,9 @@ class FastFormulation:
 
     def _solve_alone(self, st, tg, own: int) -> tuple[SolveResult, np.ndarray | None]:
         """The own vehicle's LP in a persistent model (no coupling left)."""
-        if self._own_lp is None:
-            self._own_lp = HighsSolver(self._one.milp, self.params.time_limit_s,
-                                       self.params.mip_rel_gap)
         self.n_binaries, self.last_vehicles, self.last_path = 0, (own,), "alone"
-        res = self._own_lp.solve(self._one.initial_state(st[None], tg[None]))
+        lp = self._pool(1).pick(warm_feature(st[None], tg[None], self.params))
+        res = lp.solve(self._one.initial_state(st[None], tg[None]))
         if not res.has_solution:
             self.last_plan = None
             return res, None
@@ -309,7 +389,7 @@ class FastFormulation:
         import time
 
         m = len(vehicles)
-        tpl, lp = self._template(m), self._lp(m)
+        tpl, lp = self._template(m), self._pool(m).pick(warm_feature(st, tg, self.params))
         x0 = tpl.model.initial_state(st, tg)
         lb, ub = lp.setup(x0, pr)
         self.n_binaries = int(np.count_nonzero(ub > lb))
@@ -385,19 +465,25 @@ class RelaxedLP:
         self._pos[self._bin] = np.arange(len(self._bin))
         self._x0 = m.x_cols[0].astype(np.int32)
         self._sum_rows = tpl.sum_rows.ravel().astype(np.int32)
+        self._sum_ub = m.row_ub[self._sum_rows].astype(float)
+        self._bin_lb, self._bin_ub = m.col_lb[self._bin].astype(float), m.col_ub[self._bin].astype(float)
         self._coef = [(int(r), int(c)) for r, c in zip(tpl.com_rows.ravel(), tpl.com_cols.ravel())]
         self._coef += [(int(r), int(c)) for r, c in zip(tpl.colg_rows.ravel(), tpl.colg_cols.ravel())]
+        self._coef_now = np.array([m.A[r, c] for r, c in self._coef], dtype=float)
 
     def setup(self, x0: np.ndarray, pr: Pruning) -> tuple[np.ndarray, np.ndarray]:
         """Load one step: x^0, fixed binaries, tight Big-M, eq. 12 rows; returns the
         binaries' bounds (lb, ub over ``self._bin``)."""
         p, tpl, h = self.params, self.tpl, self._h
         h.changeColsBounds(len(self._x0), self._x0, x0, x0)
-        # every coefficient is set each step, from reach bounds valid for fixed ones too
+        # every coefficient follows the reach bounds (valid for fixed binaries too); only
+        # those that differ from the model's are passed (most stay 0 or -eps step after step)
         vals = np.concatenate([-np.maximum(pr.U - p.d_com_face, 0.0).ravel(),
                                (np.minimum(pr.L - p.d_col, 0.0) - p.eps).ravel()])
-        for (r, c), v in zip(self._coef, vals):
-            h.changeCoeff(r, c, float(v))
+        for i in np.flatnonzero(vals != self._coef_now):
+            r, c = self._coef[i]
+            h.changeCoeff(r, c, float(vals[i]))
+        self._coef_now = vals
         lb = np.zeros(self.m.n_cols)
         ub = np.zeros(self.m.n_cols)
         ub[tpl.com_cols[pr.com_keep]] = 1.0
@@ -409,14 +495,19 @@ class RelaxedLP:
         maybe = (pr.col_keep | pr.col_one).ravel()
         # eq. 12 only where a collision is possible (elsewhere all b^gamma = 1, b_col = 0)
         rub = np.where(maybe, p.n_gamma - 1.0, np.inf)
-        h.changeRowsBounds(len(self._sum_rows), self._sum_rows,
-                           np.full(len(self._sum_rows), -np.inf), rub)
+        diff = np.flatnonzero(rub != self._sum_ub)  # only what changed: a bound change costs HiGHS
+        if diff.size:
+            h.changeRowsBounds(len(diff), self._sum_rows[diff], np.full(len(diff), -np.inf), rub[diff])
+            self._sum_ub = rub
         return lb[self._bin], ub[self._bin]
 
     def run(self, lb: np.ndarray, ub: np.ndarray) -> tuple[str, float, np.ndarray | None]:
         """Solve the relaxation with the binaries' bounds ``lb``/``ub``."""
         h = self._h
-        h.changeColsBounds(len(self._bin), self._bin, lb, ub)
+        diff = np.flatnonzero((lb != self._bin_lb) | (ub != self._bin_ub))
+        if diff.size:
+            h.changeColsBounds(len(diff), self._bin[diff], lb[diff], ub[diff])
+            self._bin_lb, self._bin_ub = lb.copy(), ub.copy()
         run_within(h, self.params.time_limit_s)
         status = _STATUS.get(h.getModelStatus(), "error")
         if status != "optimal":

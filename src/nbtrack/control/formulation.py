@@ -61,17 +61,20 @@ class PaperFormulation:
         return res
 
 
-def make_formulation(model: TrackingModel, params: MPCParams,
-                     shared: dict | None = None) -> Formulation:
+def make_formulation(model: TrackingModel, params: MPCParams, shared: dict | None = None,
+                     own: dict | None = None) -> Formulation:
     """The step solver named by ``params.formulation``.
 
     ``shared`` is a cache of immutable per-size data (the fast formulation's templates)
     that the controllers of one :class:`~nbtrack.control.mpc.DistributedMPC` share.
+    ``own`` is one vehicle's cache of solver state (the fast formulation's warm-start
+    pools) that its formulations of every subsystem size share.
     """
     if params.formulation == "paper":
         return PaperFormulation(model, params)
     if params.formulation == "fast":
         from .fast import FastFormulation
         templates = None if shared is None else shared.setdefault("fast_templates", {})
-        return FastFormulation(model, params, templates=templates)
+        pools = None if own is None else own.setdefault("fast_pools", {})
+        return FastFormulation(model, params, templates=templates, pools=pools)
     raise InputError("formulation", params.formulation, "'paper' or 'fast'")

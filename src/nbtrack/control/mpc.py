@@ -94,12 +94,14 @@ class VehicleController:
         self._models = models
         self._shared = {} if shared is None else shared
         self._forms: dict[int, Formulation] = {}
+        self._solver_state: dict = {}  # this vehicle's warm starts, shared by its formulations
         self._plan: np.ndarray | None = None  # own planned inputs (N, 2) of the last solve
         self._age = 0  # steps since that plan was made
 
     def _formulation(self, n: int) -> Formulation:
         if n not in self._forms:
-            self._forms[n] = make_formulation(self._models[n], self.params, self._shared)
+            self._forms[n] = make_formulation(self._models[n], self.params, self._shared,
+                                              self._solver_state)
         return self._forms[n]
 
     def control(self, states: np.ndarray, targets: np.ndarray, own: int = 0,
@@ -137,6 +139,7 @@ class VehicleController:
     def reset_solvers(self) -> None:
         """Forget the solvers' warm starts (rebuilt cold on next use); the plan is kept."""
         self._forms.clear()
+        self._solver_state.clear()
 
     def _fallback(self, vel: np.ndarray, status: str) -> tuple[np.ndarray, str]:
         """The shifted previous plan if admissible, else braking."""

@@ -17,6 +17,7 @@ Predicted positions x^1..x^N stay in the work area, which makes the Big-M consta
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from itertools import combinations
 from math import comb
 
@@ -33,10 +34,13 @@ PAPER_LABELS = ("dist", "com_upper", "com_lower", "col_upper", "col_lower",
 LIMIT_LABELS = ("vlim", "alim")
 
 
+@lru_cache(maxsize=None)
 def directions(n_gamma: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(sin_gamma, cos_gamma)`` for gamma = 1..n_gamma (eq. 3)."""
+    """``(sin_gamma, cos_gamma)`` for gamma = 1..n_gamma (eq. 3); read-only arrays."""
     ang = 2.0 * np.pi * np.arange(1, n_gamma + 1) / n_gamma
-    return np.sin(ang), np.cos(ang)
+    s, c = np.sin(ang), np.cos(ang)
+    s.flags.writeable = c.flags.writeable = False
+    return s, c
 
 
 def polygonal_norm(w: np.ndarray, n_gamma: int) -> np.ndarray:
@@ -46,9 +50,10 @@ def polygonal_norm(w: np.ndarray, n_gamma: int) -> np.ndarray:
     return np.max(w[..., :1] * s + w[..., 1:2] * c, axis=-1)
 
 
-def pairs(n: int) -> list[tuple[int, int]]:
+@lru_cache(maxsize=None)
+def pairs(n: int) -> tuple[tuple[int, int], ...]:
     """Vehicle pairs i < j in the order of the delta blocks."""
-    return list(combinations(range(n), 2))
+    return tuple(combinations(range(n), 2))
 
 
 def big_m(params: MPCParams) -> dict[str, float]:
