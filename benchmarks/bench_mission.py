@@ -47,6 +47,7 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=6.5, help="simulated hours of the paper scenario")
     ap.add_argument("--team-minutes", type=float, default=20.0, help="simulated minutes per team size")
     ap.add_argument("--teams", default="3,6,12,24", help="team sizes")
+    ap.add_argument("--seeds", default="1", help="comma-separated seeds of the team runs (one table row per size and seed)")
     ap.add_argument("--formulation", default="fast", choices=("paper", "fast"))
     ap.add_argument("--strategy", help="sampling strategy (default: the scenario's)")
     args = ap.parse_args()
@@ -73,18 +74,28 @@ def main() -> None:
               f"min pair {m['min_pair_distance_m']:.1f} m (between steps "
               f"{m['min_pair_distance_between_steps_m']:.1f} m)")
     if args.team_minutes > 0:
-        print(f"team sizes, {args.team_minutes:g} min simulated each, formulation {args.formulation}")
-        print(f"  {'vehicles':>8} {'wall s':>8} {'ms/vehicle-step':>16} {'ratio':>6} {'MPC p99 ms':>10} {'fallbacks':>9}"
-              f" {'min pair m':>10} {'between steps m':>15}")
-        ref = None
-        for n in (int(s) for s in args.teams.split(",")):
-            r = mission(team(n, base).replace(duration=args.team_minutes * 60), field)
-            per = r["loop_s"] / (r["steps"] * n) * 1e3
-            ref = per if ref is None else ref
-            m = r["metrics"]
-            print(f"  {n:>8} {r['loop_s']:>8.1f} {per:>16.3f} {per / ref:>6.2f} {r['mpc']['p99_ms']:>10.2f} "
-                  f"{r['mpc']['fallbacks']:>9} {m['min_pair_distance_m']:>10.1f} "
-                  f"{m['min_pair_distance_between_steps_m']:>15.1f}", flush=True)
+        seeds = [int(x) for x in args.seeds.split(",")]
+        print(f"team sizes, {args.team_minutes:g} min simulated each, formulation {args.formulation}, "
+              f"seeds {args.seeds}; ratio: to the first size with the same seed")
+        print(f"  {'vehicles':>8} {'seed':>4} {'wall s':>8} {'ms/vehicle-step':>16} {'ratio':>6} {'MPC p99 ms':>10}"
+              f" {'fallbacks':>9} {'min pair m':>10} {'between steps m':>15}")
+        ratios: dict[int, list[float]] = {}
+        for seed in seeds:
+            ref = None
+            for n in (int(s) for s in args.teams.split(",")):
+                scn = team(n, base).replace(duration=args.team_minutes * 60, seed=seed)
+                r = mission(scn, field)
+                per = r["loop_s"] / (r["steps"] * n) * 1e3
+                ref = per if ref is None else ref
+                ratios.setdefault(n, []).append(per / ref)
+                m = r["metrics"]
+                print(f"  {n:>8} {seed:>4} {r['loop_s']:>8.1f} {per:>16.3f} {per / ref:>6.2f} "
+                      f"{r['mpc']['p99_ms']:>10.2f} {r['mpc']['fallbacks']:>9} "
+                      f"{m['min_pair_distance_m']:>10.1f} {m['min_pair_distance_between_steps_m']:>15.1f}", flush=True)
+        if len(seeds) > 1:
+            print("  ratio to the first size, per seed: " + "; ".join(
+                f"{n}: " + " / ".join(f"{x:.2f}" for x in v) + f" (median {np.median(v):.2f})"
+                for n, v in ratios.items()))
 
 
 if __name__ == "__main__":

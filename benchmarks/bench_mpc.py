@@ -1,14 +1,15 @@
 """Per-solve time of one controller step (issue 5; paper vs fast, issue 7).
 
     python benchmarks/bench_mpc.py [--states 20] [--formulations paper fast] [--seed 0]
-                                   [--closed-loop STEPS]
+                                   [--warmup 10] [--closed-loop STEPS]
 
 For each kind of step (typical tracking, near-collision, connectivity limit; 3 vehicles,
 n_gamma = 8, N = 5) it solves the same seeded random states with each formulation, in one
 process, one vehicle controller per formulation (persistent models, as in the closed loop,
-warmed up once on other states),
-and prints median / p95 / max of the step time (model update + solve + decode) in ms, the
-binaries left and, with two formulations, the ratios. ``--closed-loop`` first flies an
+first warmed up on ``--warmup`` other states of every kind, untimed, so that the fast
+formulation's warm-start copies are in the steady state of a long run), and prints median /
+p95 / max of the step time (model update + solve + decode) in ms, the binaries left and,
+with two formulations, the ratios. ``--closed-loop`` first flies an
 orbit scenario (crossing orbits and a wide one) and times both on the recorded steps.
 """
 
@@ -95,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--formulations", nargs="+", default=["paper", "fast"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-gamma", type=int, default=8)
+    ap.add_argument("--warmup", type=int, default=10, metavar="STATES",
+                    help="untimed states of every kind solved first by each controller")
     ap.add_argument("--closed-loop", type=int, default=0, metavar="STEPS",
                     help="also time a closed loop of STEPS steps (orbit scenario)")
     args = ap.parse_args(argv)
@@ -102,8 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.closed_loop:
         fl = list(reversed(args.formulations)) if len(args.formulations) == 2 else args.formulations
         closed_loop(args.closed_loop, base, fl)
-    print(f"3 vehicles, n_gamma = {base.n_gamma}, N = {base.N}, {args.states} states per kind, "
-          f"HiGHS single-threaded; ms per step (median p95 max)")
+    print(f"3 vehicles, n_gamma = {base.n_gamma}, N = {base.N}, {args.states} states per kind "
+          f"after {max(args.warmup, 1)} untimed per kind, HiGHS single-threaded; ms per step (median p95 max)")
     print(f"{'kind':15s} {'form':6s} {'median':>8s} {'p95':>8s} {'max':>8s}  binaries  status")
     for kind in KINDS if args.states > 0 else ():
         rng = np.random.default_rng([args.seed, KINDS.index(kind)])
@@ -112,8 +115,9 @@ def main(argv: list[str] | None = None) -> int:
         objs: dict[str, list[float]] = {}
         for form in args.formulations:
             ctrl = _controller(MPCParams(**{**base.__dict__, "formulation": form}))
-            for kind_w in KINDS:  # build the lazily made models once, outside the timing
-                ctrl.control(*random_situation(kind_w, np.random.default_rng(99), base))
+            warm = np.random.default_rng(99)  # other states: models built, warm starts filled
+            for kind_w in KINDS * max(args.warmup, 1):
+                ctrl.control(*random_situation(kind_w, warm, base))
             times[form], objs[form], nbin, bad = [], [], [], 0
             for st, tg in states:
                 t0 = time.perf_counter()
