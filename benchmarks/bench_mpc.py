@@ -1,13 +1,12 @@
 """Per-solve time of one controller step (issue 5; paper vs fast, issue 7).
 
     python benchmarks/bench_mpc.py [--states 20] [--formulations paper fast] [--seed 0]
-                                   [--warmup 10] [--closed-loop STEPS]
+                                   [--warmup 1] [--closed-loop STEPS]
 
 For each kind of step (typical tracking, near-collision, connectivity limit; 3 vehicles,
 n_gamma = 8, N = 5) it solves the same seeded random states with each formulation, in one
 process, one vehicle controller per formulation (persistent models, as in the closed loop,
-first warmed up on ``--warmup`` other states of every kind, untimed, so that the fast
-formulation's warm-start copies are in the steady state of a long run), and prints median /
+first warmed up on ``--warmup`` other states of every kind, untimed), and prints median /
 p95 / max of the step time (model update + solve + decode) in ms, the binaries left and,
 with two formulations, the ratios. ``--closed-loop`` first flies an
 orbit scenario (crossing orbits and a wide one) and times both on the recorded steps.
@@ -96,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--formulations", nargs="+", default=["paper", "fast"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-gamma", type=int, default=8)
-    ap.add_argument("--warmup", type=int, default=10, metavar="STATES",
+    ap.add_argument("--warmup", type=int, default=1, metavar="STATES",
                     help="untimed states of every kind solved first by each controller")
     ap.add_argument("--closed-loop", type=int, default=0, metavar="STEPS",
                     help="also time a closed loop of STEPS steps (orbit scenario)")
@@ -115,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         objs: dict[str, list[float]] = {}
         for form in args.formulations:
             ctrl = _controller(MPCParams(**{**base.__dict__, "formulation": form}))
-            warm = np.random.default_rng(99)  # other states: models built, warm starts filled
+            warm = np.random.default_rng(99)  # other states: the lazily made models built
             for kind_w in KINDS * max(args.warmup, 1):
                 ctrl.control(*random_situation(kind_w, warm, base))
             times[form], objs[form], nbin, bad = [], [], [], 0

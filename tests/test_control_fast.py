@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from nbtrack.control import MPCParams, build_tracking_model
-from nbtrack.control.fast import FastFormulation, WarmPool, pair_bounds, prune
+from nbtrack.control.fast import FastFormulation, pair_bounds, prune
 from nbtrack.control.formulation import PaperFormulation
 from nbtrack.control.highs import solve_once
 from nbtrack.control.situations import KINDS, random_situation
@@ -159,44 +159,20 @@ def test_pruning_subset_equals_pruning_the_subset():
                     np.testing.assert_array_equal(getattr(sub, name), getattr(alone, name), err_msg=name)
 
 
-def test_warm_pool_reuses_the_nearest_copy_and_caps_its_size():
-    made = []
-    pool = WarmPool(lambda: made.append(object()) or made[-1], size=3, match=0.1)
-    a = pool.pick(np.array([0.0, 0.0]))
-    assert pool.pick(np.array([0.05, 0.0])) is a          # within match: the same copy
-    b = pool.pick(np.array([1.0, 0.0]))                     # far: a new copy
-    c = pool.pick(np.array([0.0, 1.0]))
-    assert len({id(a), id(b), id(c)}) == 3 and len(pool) == 3
-    assert pool.pick(np.array([0.9, 0.2])) is b             # full: the nearest one
-    assert pool.pick(np.array([0.1, 0.8])) is c
-    assert len(made) == 3
-    with pytest.raises(ValueError):
-        WarmPool(object, size=0)
+def test_one_vehicles_shared_lps_give_fresh_optima_across_sizes():
+    """A controller's formulations of sizes 2 and 3 share its persistent LPs, which carry
+    their coefficients and bounds from step to step (only changes are passed to HiGHS): over
+    steps that alternate sizes and kinds, every optimum equals a fresh formulation's."""
+    from nbtrack.control.mpc import VehicleController
 
-
-def test_warm_starts_change_neither_optimum_nor_feasibility():
-    """A pool of warm-start copies changes only the starting basis: over a mixed sequence of
-    steps the optimum is the one-copy formulation's, and the pool really holds several copies."""
-    model = build_tracking_model(3, P)
-    one = FastFormulation(model, MPCParams(**{**P.__dict__, "warm_starts": 1}))
-    pools: dict = {}
-    many = FastFormulation(model, MPCParams(**{**P.__dict__, "warm_starts": 6}), pools=pools)
-    rng = np.random.default_rng(5)
-    for _ in range(36):
-        st, tg = random_situation(KINDS[rng.integers(3)], rng, P)
-        own = int(rng.integers(3))
-        r1, u1 = one.solve(st, tg, own)
-        r8, u8 = many.solve(st, tg, own)
-        assert r1.optimal and r8.optimal
-        assert abs(r1.objective - r8.objective) <= 1e-6 * abs(r1.objective) + 1e-6
-        assert u8.shape == (P.N, 2) and np.all(np.hypot(*u8.T) <= P.a_max + 1e-6)
-    assert max(len(p) for p in pools.values()) > 1
-    assert all(len(p) <= 6 for p in pools.values())
-
-
-def test_warm_starts_must_be_a_positive_integer():
-    from nbtrack.errors import InputError
-
-    for bad in (0, -2, 1.5, True):
-        with pytest.raises(InputError, match="warm_starts"):
-            MPCParams(warm_starts=bad)
+    models = {n: build_tracking_model(n, P) for n in (1, 2, 3)}
+    fast = MPCParams(**{**P.__dict__, "formulation": "fast"})
+    ctrl = VehicleController(fast, models)
+    rng = np.random.default_rng(21)
+    for i in range(24):
+        n = 2 + i % 2
+        st, tg = random_situation(KINDS[rng.integers(3)], rng, fast, n=n)
+        _, info = ctrl.control(st, tg, 0)
+        fresh, _ = FastFormulation(models[n], fast).solve(st, tg, 0)
+        assert info.status == "optimal" and fresh.optimal
+        assert abs(info.objective - fresh.objective) <= 1e-6 * abs(fresh.objective) + 1e-6

@@ -88,9 +88,6 @@ class Control(_Section):
     time_limit: float = Field(default=1.0, gt=0, description="per-solve time limit, s")
     formulation: Literal["paper", "fast"] = Field(default="fast", description="MILP formulation "
                                                   "(fast: exact, same optimum as paper, see docs/control.md)")
-    warm_starts: int = Field(default=8, ge=1, le=64, description="fast: copies of each LP a vehicle keeps, "
-                             "each step warm-started from the copy whose last step was most alike "
-                             "(more copies: fewer simplex iterations, ~1 MB each)")
     com_polygon: Literal["inscribed", "paper"] = Field(
         default="inscribed", description="inscribed: the d_com polygon lies inside the d_com circle, so the "
         "Euclidean pair distance never exceeds d_com; paper: faces at d_com as in eq. 4 (up to d_com/cos(pi/n_gamma))")

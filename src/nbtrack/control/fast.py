@@ -23,11 +23,6 @@ epsilon in eqs. 6, 10, 12) with far fewer binaries:
    penalties the relaxation is usually integral at the root; otherwise a depth-first
    branch and bound over the few free binaries finishes the job, and past a node limit
    HiGHS's MIP solver gets the reduced model (binaries fixed, rows dropped).
-5. **Warm starts from a similar step** (:class:`WarmPool`): each LP size keeps a few
-   copies of its persistent model, and a step runs on the copy whose last step looked most
-   like this one, so the dual simplex restarts from the basis of a similar problem (a
-   vehicle whose partner changes, or that alternates between coupled and alone, does not
-   restart from an unrelated basis).
 """
 
 from __future__ import annotations
@@ -218,76 +213,23 @@ def implied_plan(model: TrackingModel, sol: np.ndarray) -> Plan:
     return Plan(plan.states, plan.inputs, plan.d, b_com, b_colg, b_colg.min(axis=2))
 
 
-def warm_feature(states: np.ndarray, targets: np.ndarray, params: MPCParams) -> np.ndarray:
-    """What shapes a step's optimal basis, as one vector for choosing a warm start.
-
-    Per vehicle: the target offset divided by ``max(|offset|, R)`` with R = v_max T N (m,
-    the distance one horizon can fly), and v / v_max; per pair i < j: the unit vector
-    from i to j. Every entry lies in [-1, 1] (dimensionless).
-    """
-    st = np.asarray(states, dtype=float).reshape(-1, 4)
-    off = np.asarray(targets, dtype=float).reshape(-1, 2) - st[:, :2]
-    reach = params.v_max * params.T_s * params.N
-    parts = [off / np.maximum(np.hypot(off[:, 0], off[:, 1]), reach)[:, None],
-             st[:, 2:] / params.v_max]
-    if st.shape[0] > 1:
-        ii, jj = np.triu_indices(st.shape[0], k=1)
-        w = st[jj, :2] - st[ii, :2]
-        parts.append(w / np.maximum(np.hypot(w[:, 0], w[:, 1]), 1e-9)[:, None])
-    return np.concatenate([a.ravel() for a in parts])
-
-
-class WarmPool:
-    """Up to ``size`` copies of one persistent solver, each remembering the
-    :func:`warm_feature` of the step it solved last.
-
-    :meth:`pick` returns the copy whose step is nearest (largest entry difference); a new
-    copy is made while fewer than ``size`` exist and none is within ``match``. Only the
-    starting basis depends on the choice, never the problem solved.
-    """
-
-    def __init__(self, make, size: int = 8, match: float = 0.1):
-        if size < 1:
-            raise ValueError("WarmPool size must be >= 1")
-        self._make, self.size, self.match = make, int(size), float(match)
-        self._features = np.zeros((0, 0))
-        self._solvers: list = []
-
-    def __len__(self) -> int:
-        return len(self._solvers)
-
-    def pick(self, feature: np.ndarray):
-        """The copy to solve the step described by ``feature`` with (made if needed)."""
-        if self._solvers:
-            gaps = np.max(np.abs(self._features - feature), axis=1)
-            i = int(np.argmin(gaps))
-            if gaps[i] <= self.match or len(self._solvers) >= self.size:
-                self._features[i] = feature
-                return self._solvers[i]
-            self._features = np.vstack([self._features, feature])
-        else:
-            self._features = feature[None, :].copy()
-        self._solvers.append(self._make())
-        return self._solvers[-1]
-
-
 class FastFormulation:
     """Exact fast step solver for one subsystem size (see the module docstring).
 
     ``decompose=False`` always solves the whole subsystem (its objective is then the
     paper's optimum); with ``decompose=True`` the objective covers only the controlled
     vehicle's component. ``max_nodes`` bounds the own branch and bound before HiGHS's MIP
-    solver takes over. ``pools`` holds the :class:`WarmPool` of each LP size (keyed by the
+    solver takes over. ``solvers`` holds the persistent LP of each size (keyed by the
     number of vehicles; 1 is the own LP); one vehicle's formulations of every subsystem
-    size may share it, with ``params.warm_starts`` copies per LP size.
+    size may share it, so each LP keeps the basis of that vehicle's last step of its size.
     """
 
     def __init__(self, model: TrackingModel, params: MPCParams, decompose: bool = True,
                  templates: dict[int, FastTemplate] | None = None, max_nodes: int = 400,
-                 pools: dict[int, WarmPool] | None = None):
+                 solvers: dict | None = None):
         self.params, self.n, self.decompose, self.max_nodes = params, model.n, decompose, max_nodes
         self._templates = {} if templates is None else templates
-        self._pools = {} if pools is None else pools
+        self._solvers = {} if solvers is None else solvers
         self._one = build_tracking_model(1, params) if model.n > 1 else model
         self.n_binaries = 0
         self.last_plan: Plan | None = None
@@ -299,16 +241,13 @@ class FastFormulation:
             self._templates[n] = FastTemplate(n, self.params)
         return self._templates[n]
 
-    def _pool(self, n: int) -> WarmPool:
-        if n not in self._pools:
-            if n == 1:
-                milp, p = self._one.milp, self.params
-                make = lambda: HighsSolver(milp, p.time_limit_s, p.mip_rel_gap)  # noqa: E731
-            else:
-                tpl = self._template(n)
-                make = lambda: RelaxedLP(tpl, self.params)  # noqa: E731
-            self._pools[n] = WarmPool(make, self.params.warm_starts)
-        return self._pools[n]
+    def _lp(self, n: int):
+        """The persistent LP of ``n`` vehicles: the own HiGHS LP for 1, else a :class:`RelaxedLP`."""
+        if n not in self._solvers:
+            p = self.params
+            self._solvers[n] = (HighsSolver(self._one.milp, p.time_limit_s, p.mip_rel_gap) if n == 1
+                                else RelaxedLP(self._template(n), p))
+        return self._solvers[n]
 
     def _component(self, pr: Pruning, own: int) -> list[int]:
         """Vehicles coupled to ``own`` through free binaries (sorted)."""
@@ -375,8 +314,7 @@ class FastFormulation:
     def _solve_alone(self, st, tg, own: int) -> tuple[SolveResult, np.ndarray | None]:
         """The own vehicle's LP in a persistent model (no coupling left)."""
         self.n_binaries, self.last_vehicles, self.last_path = 0, (own,), "alone"
-        lp = self._pool(1).pick(warm_feature(st[None], tg[None], self.params))
-        res = lp.solve(self._one.initial_state(st[None], tg[None]))
+        res = self._lp(1).solve(self._one.initial_state(st[None], tg[None]))
         if not res.has_solution:
             self.last_plan = None
             return res, None
@@ -389,7 +327,7 @@ class FastFormulation:
         import time
 
         m = len(vehicles)
-        tpl, lp = self._template(m), self._pool(m).pick(warm_feature(st, tg, self.params))
+        tpl, lp = self._template(m), self._lp(m)
         x0 = tpl.model.initial_state(st, tg)
         lb, ub = lp.setup(x0, pr)
         self.n_binaries = int(np.count_nonzero(ub > lb))

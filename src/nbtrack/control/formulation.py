@@ -67,14 +67,14 @@ def make_formulation(model: TrackingModel, params: MPCParams, shared: dict | Non
 
     ``shared`` is a cache of immutable per-size data (the fast formulation's templates)
     that the controllers of one :class:`~nbtrack.control.mpc.DistributedMPC` share.
-    ``own`` is one vehicle's cache of solver state (the fast formulation's warm-start
-    pools) that its formulations of every subsystem size share.
+    ``own`` is one vehicle's cache of solver state (the fast formulation's persistent
+    LPs) that its formulations of every subsystem size share.
     """
     if params.formulation == "paper":
         return PaperFormulation(model, params)
     if params.formulation == "fast":
         from .fast import FastFormulation
         templates = None if shared is None else shared.setdefault("fast_templates", {})
-        pools = None if own is None else own.setdefault("fast_pools", {})
-        return FastFormulation(model, params, templates=templates, pools=pools)
+        solvers = None if own is None else own.setdefault("fast_lps", {})
+        return FastFormulation(model, params, templates=templates, solvers=solvers)
     raise InputError("formulation", params.formulation, "'paper' or 'fast'")

@@ -94,7 +94,7 @@ class VehicleController:
         self._models = models
         self._shared = {} if shared is None else shared
         self._forms: dict[int, Formulation] = {}
-        self._solver_state: dict = {}  # this vehicle's warm starts, shared by its formulations
+        self._solver_state: dict = {}  # this vehicle's persistent LPs, shared by its formulations
         self._plan: np.ndarray | None = None  # own planned inputs (N, 2) of the last solve
         self._age = 0  # steps since that plan was made
 

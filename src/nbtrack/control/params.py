@@ -41,13 +41,11 @@ class MPCParams:
     eps: float = 0.01               # epsilon of eqs. 6, 10, 12 (m, and count for eq. 12)
     mip_rel_gap: float = 1e-7       # relative MIP gap for HiGHS
     d_com_inner: bool = False       # True: the d_com polygon is inscribed in the circle
-    warm_starts: int = 8            # "fast": copies of each LP kept for warm starts (per vehicle)
 
     def __post_init__(self) -> None:
         _int_at_least(self, "N", 1)
         _int_at_least(self, "n_gamma", 3)
         _int_at_least(self, "n_max", 1)
-        _int_at_least(self, "warm_starts", 1)
         if not isinstance(self.d_com_inner, bool):
             raise InputError("d_com_inner", self.d_com_inner, "true or false")
         for name in ("T_s", "v_max", "a_max", "d_com", "comm_range", "time_limit_s"):

@@ -86,7 +86,6 @@ def mpc_params(scn: Scenario, fld: Field) -> MPCParams:
         d_com=c.d_com, d_col=d_col, comm_range=scn.comm_range, q_z=c.q_z, q_delta=c.q_delta,
         q_u=c.q_u, n_max=c.n_max, time_limit_s=c.time_limit, formulation=c.formulation,
         xmin=g.xmin, xmax=g.xmax, ymin=g.ymin, ymax=g.ymax, d_com_inner=c.com_polygon == "inscribed",
-        warm_starts=c.warm_starts,
     )
 
 
