@@ -1,7 +1,7 @@
 """Per-solve time of one controller step (issue 5; paper vs fast, issue 7).
 
     python benchmarks/bench_mpc.py [--states 20] [--formulations paper fast] [--seed 0]
-                                   [--warmup 1] [--closed-loop STEPS]
+                                   [--warmup 1] [--closed-loop STEPS] [--mission-minutes MIN]
 
 For each kind of step (typical tracking, near-collision, connectivity limit; 3 vehicles,
 n_gamma = 8, N = 5) it solves the same seeded random states with each formulation, in one
@@ -9,7 +9,9 @@ process, one vehicle controller per formulation (persistent models, as in the cl
 first warmed up on ``--warmup`` other states of every kind, untimed), and prints median /
 p95 / max of the step time (model update + solve + decode) in ms, the binaries left and,
 with two formulations, the ratios. ``--closed-loop`` first flies an
-orbit scenario (crossing orbits and a wide one) and times both on the recorded steps.
+orbit scenario (crossing orbits and a wide one) and times both on the recorded steps;
+``--mission-minutes`` flies the paper scenario (defaults, embedded plume, seed 1) and times
+both on its recorded steps: the per-step ratio of the real mission.
 """
 
 from __future__ import annotations
@@ -89,6 +91,53 @@ def closed_loop(steps: int, params: MPCParams, formulations: list[str]) -> None:
               f"{a.mean() / b.mean():.1f}x mean (total time)  (paper / fast)")
 
 
+def mission_steps(minutes: float, seed: int = 1):
+    """The paper scenario's first ``minutes`` flown with the defaults ("fast"): its params and
+    every controller call (vehicle, subsystem states, targets, own row), rebuilt from the
+    recorded trajectory exactly as :meth:`DistributedMPC.control` selects subsystems."""
+    from nbtrack import scenario, sim
+    from nbtrack.control import select_subsystem
+    from nbtrack.plume import default_plume
+
+    scn = scenario.paper_scenario().replace(duration=minutes * 60, seed=seed, output={"progress": False})
+    fld = default_plume()
+    params = sim.loop.mpc_params(scn, fld)
+    rec = sim.run(scn, fld, progress=False).record
+    steps = []
+    for row in rec.trajectory[:rec.done]:
+        st, tg = row[:, :4], row[:, 6:8]
+        for v in range(st.shape[0]):
+            order = np.sort(select_subsystem(v, st[:, :2], params.comm_range, params.n_max))
+            steps.append((v, st[order], tg[order], int(np.searchsorted(order, v))))
+    return params, steps
+
+
+def mission_replay(minutes: float, formulations: list[str]) -> None:
+    """Time each formulation on the recorded controller steps of the paper scenario, step by
+    step in turn (one controller per vehicle and formulation, as in the mission)."""
+    params, steps = mission_steps(minutes)
+    prm = {f: MPCParams(**{**params.__dict__, "formulation": f}) for f in formulations}
+    ctrls = {f: {} for f in formulations}
+    times: dict[str, list[float]] = {f: [] for f in formulations}
+    for v, st, tg, own in steps:
+        for f in formulations:
+            ctrl = ctrls[f].setdefault(v, _controller(prm[f]))
+            t0 = time.perf_counter()
+            ctrl.control(st, tg, own)
+            times[f].append(1e3 * (time.perf_counter() - t0))
+    print(f"paper scenario, first {minutes:g} min ({len(steps)} vehicle-steps) flown with the defaults, "
+          f"re-solved by each formulation; ms per step (median p95 p99 max mean)")
+    for f in formulations:
+        a = np.asarray(times[f])
+        print(f"{'mission steps':15s} {f:6s} {np.median(a):8.2f} {np.percentile(a, 95):8.2f} "
+              f"{np.percentile(a, 99):8.2f} {a.max():8.2f} {a.mean():8.2f}")
+    if {"paper", "fast"} <= set(times):
+        a, b = np.asarray(times["paper"]), np.asarray(times["fast"])
+        print(f"{'mission steps':15s} ratio  {np.median(a) / np.median(b):8.1f}x median, "
+              f"{np.percentile(a, 99) / np.percentile(b, 99):.1f}x p99, "
+              f"{a.mean() / b.mean():.1f}x mean (total time)  (paper / fast)")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=20, help="random states per kind")
@@ -99,8 +148,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="untimed states of every kind solved first by each controller")
     ap.add_argument("--closed-loop", type=int, default=0, metavar="STEPS",
                     help="also time a closed loop of STEPS steps (orbit scenario)")
+    ap.add_argument("--mission-minutes", type=float, default=0.0, metavar="MIN",
+                    help="also time the formulations on the paper scenario's first MIN minutes of steps")
     args = ap.parse_args(argv)
     base = MPCParams(n_gamma=args.n_gamma, time_limit_s=10.0)
+    if args.mission_minutes > 0:
+        mission_replay(args.mission_minutes, args.formulations)
     if args.closed_loop:
         fl = list(reversed(args.formulations)) if len(args.formulations) == 2 else args.formulations
         closed_loop(args.closed_loop, base, fl)
