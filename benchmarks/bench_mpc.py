@@ -47,11 +47,46 @@ def _orbit_targets(t: int) -> np.ndarray:
                      [5000 + 2400 * np.cos(b + 2.0), 5000 + 2400 * np.sin(b + 2.0)]])
 
 
+def _subsystem_steps(st: np.ndarray, tg: np.ndarray, params: MPCParams) -> list[tuple]:
+    """Every vehicle's controller call at one step: (vehicle, subsystem states, targets, own
+    row), the subsystem selected and ordered as :meth:`DistributedMPC.control` does."""
+    from nbtrack.control import select_subsystem
+
+    out = []
+    for v in range(st.shape[0]):
+        order = np.sort(select_subsystem(v, st[:, :2], params.comm_range, params.n_max))
+        out.append((v, st[order], tg[order], int(np.searchsorted(order, v))))
+    return out
+
+
+def time_recorded(label: str, record: list[tuple], params: MPCParams, formulations: list[str]) -> None:
+    """Time each formulation on recorded controller calls, call by call in turn (one
+    controller per vehicle and formulation, persistent as in a flight); print the stats
+    (median p95 p99 max mean, ms) and, with both formulations, the ratios."""
+    prm = {f: MPCParams(**{**params.__dict__, "formulation": f}) for f in formulations}
+    ctrls: dict[str, dict] = {f: {} for f in formulations}
+    times: dict[str, list[float]] = {f: [] for f in formulations}
+    for v, st, tg, own in record:
+        for f in formulations:
+            ctrl = ctrls[f].setdefault(v, _controller(prm[f]))
+            t0 = time.perf_counter()
+            ctrl.control(st, tg, own)
+            times[f].append(1e3 * (time.perf_counter() - t0))
+    for f in formulations:
+        a = np.asarray(times[f])
+        print(f"{label:15s} {f:6s} {np.median(a):8.2f} {np.percentile(a, 95):8.2f} "
+              f"{np.percentile(a, 99):8.2f} {a.max():8.2f} {a.mean():8.2f}")
+    if {"paper", "fast"} <= set(times):
+        a, b = np.asarray(times["paper"]), np.asarray(times["fast"])
+        print(f"{label:15s} ratio  {np.median(a) / np.median(b):8.1f}x median, "
+              f"{np.percentile(a, 99) / np.percentile(b, 99):.1f}x p99, "
+              f"{a.mean() / b.mean():.1f}x mean (total time)  (paper / fast)")
+
+
 def closed_loop(steps: int, params: MPCParams, formulations: list[str]) -> None:
     """Fly the orbit scenario with the first formulation, record every vehicle's
-    subsystem per step, then time each formulation on the recorded steps in order."""
-    from nbtrack.control import (DistributedMPC, double_integrator_step, polygonal_norm,
-                                 select_subsystem)
+    subsystem per step, then time each formulation on the recorded steps."""
+    from nbtrack.control import DistributedMPC, double_integrator_step, polygonal_norm
 
     fly = MPCParams(**{**params.__dict__, "formulation": formulations[0]})
     mpc = DistributedMPC(fly)
@@ -60,9 +95,7 @@ def closed_loop(steps: int, params: MPCParams, formulations: list[str]) -> None:
     coupled, dmin, dmax = 0, np.inf, 0.0
     for t in range(steps):
         tg = _orbit_targets(t)
-        for v in range(3):
-            order = np.sort(select_subsystem(v, st[:, :2], fly.comm_range, fly.n_max))
-            record.append((v, st[order], tg[order], int(np.searchsorted(order, v))))
+        record += _subsystem_steps(st, tg, fly)
         u, infos = mpc.step(st, tg)
         coupled += sum(i.n_binaries > 0 for i in infos)
         st = double_integrator_step(st, u, fly.T_s)
@@ -72,70 +105,24 @@ def closed_loop(steps: int, params: MPCParams, formulations: list[str]) -> None:
           f"{formulations[0]}: polygonal pair distance {dmin:.1f}..{dmax:.1f} m, "
           f"{coupled / (3 * steps):.0%} of vehicle-steps with free binaries; "
           f"ms per step (median p95 p99 max mean)")
-    times = {}
-    for form in formulations:
-        prm = MPCParams(**{**params.__dict__, "formulation": form})
-        ctrls = {v: _controller(prm) for v in range(3)}
-        times[form] = []
-        for v, sst, stg, own in record:
-            t0 = time.perf_counter()
-            ctrls[v].control(sst, stg, own)
-            times[form].append(1e3 * (time.perf_counter() - t0))
-        a = np.asarray(times[form])
-        print(f"{'closed loop':15s} {form:6s} {np.median(a):8.2f} {np.percentile(a, 95):8.2f} "
-              f"{np.percentile(a, 99):8.2f} {a.max():8.2f} {a.mean():8.2f}")
-    if {"paper", "fast"} <= set(times):
-        a, b = np.asarray(times["paper"]), np.asarray(times["fast"])
-        print(f"{'closed loop':15s} ratio  {np.median(a) / np.median(b):8.1f}x median, "
-              f"{np.percentile(a, 99) / np.percentile(b, 99):.1f}x p99, "
-              f"{a.mean() / b.mean():.1f}x mean (total time)  (paper / fast)")
+    time_recorded("closed loop", record, params, formulations)
 
 
-def mission_steps(minutes: float, seed: int = 1):
-    """The paper scenario's first ``minutes`` flown with the defaults ("fast"): its params and
-    every controller call (vehicle, subsystem states, targets, own row), rebuilt from the
-    recorded trajectory exactly as :meth:`DistributedMPC.control` selects subsystems."""
+def mission_replay(minutes: float, formulations: list[str], seed: int = 1) -> None:
+    """Fly the paper scenario's first ``minutes`` with the defaults ("fast"), rebuild every
+    controller call from the recorded trajectory, and time each formulation on them."""
     from nbtrack import scenario, sim
-    from nbtrack.control import select_subsystem
     from nbtrack.plume import default_plume
 
     scn = scenario.paper_scenario().replace(duration=minutes * 60, seed=seed, output={"progress": False})
     fld = default_plume()
     params = sim.loop.mpc_params(scn, fld)
     rec = sim.run(scn, fld, progress=False).record
-    steps = []
-    for row in rec.trajectory[:rec.done]:
-        st, tg = row[:, :4], row[:, 6:8]
-        for v in range(st.shape[0]):
-            order = np.sort(select_subsystem(v, st[:, :2], params.comm_range, params.n_max))
-            steps.append((v, st[order], tg[order], int(np.searchsorted(order, v))))
-    return params, steps
-
-
-def mission_replay(minutes: float, formulations: list[str]) -> None:
-    """Time each formulation on the recorded controller steps of the paper scenario, step by
-    step in turn (one controller per vehicle and formulation, as in the mission)."""
-    params, steps = mission_steps(minutes)
-    prm = {f: MPCParams(**{**params.__dict__, "formulation": f}) for f in formulations}
-    ctrls = {f: {} for f in formulations}
-    times: dict[str, list[float]] = {f: [] for f in formulations}
-    for v, st, tg, own in steps:
-        for f in formulations:
-            ctrl = ctrls[f].setdefault(v, _controller(prm[f]))
-            t0 = time.perf_counter()
-            ctrl.control(st, tg, own)
-            times[f].append(1e3 * (time.perf_counter() - t0))
-    print(f"paper scenario, first {minutes:g} min ({len(steps)} vehicle-steps) flown with the defaults, "
-          f"re-solved by each formulation; ms per step (median p95 p99 max mean)")
-    for f in formulations:
-        a = np.asarray(times[f])
-        print(f"{'mission steps':15s} {f:6s} {np.median(a):8.2f} {np.percentile(a, 95):8.2f} "
-              f"{np.percentile(a, 99):8.2f} {a.max():8.2f} {a.mean():8.2f}")
-    if {"paper", "fast"} <= set(times):
-        a, b = np.asarray(times["paper"]), np.asarray(times["fast"])
-        print(f"{'mission steps':15s} ratio  {np.median(a) / np.median(b):8.1f}x median, "
-              f"{np.percentile(a, 99) / np.percentile(b, 99):.1f}x p99, "
-              f"{a.mean() / b.mean():.1f}x mean (total time)  (paper / fast)")
+    record = [call for row in rec.trajectory[:rec.done]
+              for call in _subsystem_steps(row[:, :4], row[:, 6:8], params)]
+    print(f"paper scenario, first {minutes:g} min ({len(record)} vehicle-steps) flown with the "
+          f"defaults, re-solved by each formulation; ms per step (median p95 p99 max mean)")
+    time_recorded("mission steps", record, params, formulations)
 
 
 def main(argv: list[str] | None = None) -> int:
