@@ -60,19 +60,18 @@ def _subsystem_steps(st: np.ndarray, tg: np.ndarray, params: MPCParams) -> list[
 
 
 def time_recorded(label: str, record: list[tuple], params: MPCParams, formulations: list[str]) -> None:
-    """Time each formulation on recorded controller calls, call by call in turn (one
-    controller per vehicle and formulation, persistent as in a flight); print the stats
-    (median p95 p99 max mean, ms) and, with both formulations, the ratios."""
-    prm = {f: MPCParams(**{**params.__dict__, "formulation": f}) for f in formulations}
-    ctrls: dict[str, dict] = {f: {} for f in formulations}
-    times: dict[str, list[float]] = {f: [] for f in formulations}
-    for v, st, tg, own in record:
-        for f in formulations:
-            ctrl = ctrls[f].setdefault(v, _controller(prm[f]))
-            t0 = time.perf_counter()
-            ctrl.control(st, tg, own)
-            times[f].append(1e3 * (time.perf_counter() - t0))
+    """Time each formulation on recorded controller calls, one formulation after the other
+    over the whole record (one persistent controller per vehicle, as in a flight); print the stats (median p95 p99 max mean, ms) and,
+    with both formulations, the ratios."""
+    times: dict[str, list[float]] = {}
     for f in formulations:
+        prm = MPCParams(**{**params.__dict__, "formulation": f})
+        ctrls = {v: _controller(prm) for v in sorted({call[0] for call in record})}
+        times[f] = []
+        for v, st, tg, own in record:
+            t0 = time.perf_counter()
+            ctrls[v].control(st, tg, own)
+            times[f].append(1e3 * (time.perf_counter() - t0))
         a = np.asarray(times[f])
         print(f"{label:15s} {f:6s} {np.median(a):8.2f} {np.percentile(a, 95):8.2f} "
               f"{np.percentile(a, 99):8.2f} {a.max():8.2f} {a.mean():8.2f}")
