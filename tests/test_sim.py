@@ -76,3 +76,26 @@ def test_start_outside_the_field_and_levels_out_of_range():
         sim.Mission(short(vehicles=[{"start": [5000, 5000], "level": 1e-6}]), small_field())
     m = sim.Mission(short(vehicles=[{"start": [0, 700], "level": 1e-2}]), small_field())
     assert m.warnings and "above the field's maximum" in m.warnings[0]
+
+
+def test_team_larger_than_n_max_is_warned():
+    four = [{"start": [-800 + 100 * i, 700], "level": 1e-6} for i in range(4)]
+    m = sim.Mission(short(vehicles=four), small_field())
+    assert any("control.n_max = 3" in w for w in m.warnings)
+    assert not any("n_max" in w for w in sim.Mission(short(), small_field()).warnings)
+
+
+def test_a_pair_inside_d_col_is_warned():
+    """A record whose pair came within 12 m during step 1 gets a warning naming d_col and t."""
+    from nbtrack.sim.loop import _safety_warnings
+    from nbtrack.sim.recorder import Recorder
+
+    rec = Recorder(n_vehicles=2, steps=3)
+    rec.reserve(3)
+    rec.min_pair_between_steps[:3] = [30.0, 12.0, 19.0]
+    rec.done = 3
+    (w,) = _safety_warnings(rec, short(), 1.0)
+    assert "within 12.0 m" in w and "d_col = 20 m" in w and "t = 1 s" in w and "2 steps" in w
+    rec.min_pair_between_steps[:3] = [30.0, 20.0, 25.0]
+    assert _safety_warnings(rec, short(), 1.0) == []
+    assert not any("d_col" in w for w in sim.run(short(5), small_field()).metrics["warnings"])

@@ -66,6 +66,10 @@ def check_fits(scn: Scenario, fld: Field) -> list[str]:
                              f"a position inside the plume's work area x in [{g.xmin:g}, {g.xmax:g}] m, "
                              f"y in [{g.ymin:g}, {g.ymax:g}] m")
     warnings = []
+    if len(scn.vehicles) > scn.control.n_max:
+        warnings.append(f"{len(scn.vehicles)} vehicles but control.n_max = {scn.control.n_max}: each vehicle "
+                        "avoids only its n_max - 1 nearest neighbours, so d_col is not guaranteed in dense "
+                        "groups (README, 'Safety above n_max'); check min_pair_distance_m")
     top = float(fld.values.max())
     for lv in scn.levels:
         if lv > top:
@@ -382,11 +386,22 @@ def _save(mission: Mission, out: Path, start: float) -> None:
         mission.wall_s = wall
 
 
+def _safety_warnings(rec, scn: Scenario, dt: float) -> list[str]:
+    """A warning when some pair came closer than ``control.d_col`` (at a step or between steps)."""
+    d = rec.min_pair_between_steps[: rec.done]
+    if d.size == 0 or not np.nanmin(d) < scn.control.d_col - DISTANCE_TOL_M:
+        return []
+    k = int(np.nanargmin(d))
+    return [f"a pair came within {float(d[k]):.1f} m (control.d_col = {scn.control.d_col:g} m) "
+            f"during step {k} (t = {k * dt:g} s); {int(np.sum(d < scn.control.d_col - DISTANCE_TOL_M))} "
+            "steps in all had a pair inside d_col"]
+
+
 def _evaluate(mission: Mission, out: Path | None) -> Result:
     """Metrics of the mission so far; writes the results folder (and ``faults.json``) into ``out``."""
     scn, fld, rec = mission.scenario, mission.field, mission.record
     values, final = evaluate(rec, fld, scn, mission.wall_s)
-    values["warnings"] = mission.warnings
+    values["warnings"] = mission.warnings + _safety_warnings(rec, scn, mission.dt)
     values["faults"] = {"vehicles_lost": int((~mission.alive).sum()), **rec.comm}
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)
