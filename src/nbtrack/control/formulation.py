@@ -62,12 +62,12 @@ class PaperFormulation:
 
 
 def make_formulation(model: TrackingModel, params: MPCParams, shared: dict | None = None,
-                     own: dict | None = None) -> Formulation:
+                     per_vehicle: dict | None = None) -> Formulation:
     """The step solver named by ``params.formulation``.
 
     ``shared`` is a cache of immutable per-size data (the fast formulation's templates)
     that the controllers of one :class:`~nbtrack.control.mpc.DistributedMPC` share.
-    ``own`` is one vehicle's cache of solver state (the fast formulation's persistent
+    ``per_vehicle`` is one vehicle's cache of solver state (the fast formulation's persistent
     LPs) that its formulations of every subsystem size share.
     """
     if params.formulation == "paper":
@@ -75,6 +75,6 @@ def make_formulation(model: TrackingModel, params: MPCParams, shared: dict | Non
     if params.formulation == "fast":
         from .fast import FastFormulation
         templates = None if shared is None else shared.setdefault("fast_templates", {})
-        solvers = None if own is None else own.setdefault("fast_lps", {})
+        solvers = None if per_vehicle is None else per_vehicle.setdefault("fast_lps", {})
         return FastFormulation(model, params, templates=templates, solvers=solvers)
     raise InputError("formulation", params.formulation, "'paper' or 'fast'")
