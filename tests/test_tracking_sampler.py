@@ -225,14 +225,19 @@ def test_of_two_vehicles_in_one_spot_only_the_higher_index_yields():
 
 
 def test_spread_penalty_is_largest_next_to_the_teammate_and_validated():
-    spread = Spread(radius_m=300.0, weight=8.0)
+    spread = Spread(radius_m=300.0, weight=8.0, close_radius_m=50.0, close_weight=30.0)
     w = Window.around(GRID, 505.0, 505.0, 90.0)
     pen = spread.penalty(ProbabilisticMap(GRID), w, np.array([[505.0, 505.0]]))
     assert pen.shape == w.shape
-    assert pen.min() == pytest.approx(-8.0)  # the teammate's own cell
-    assert pen[0, 0] == pytest.approx(-8.0 * math.exp(-90.0 * math.sqrt(2) / 300.0))  # the window's corner
+    assert pen.min() == pytest.approx(-38.0)  # the teammate's own cell: both parts whole
+    d = 90.0 * math.sqrt(2)  # the window's corner
+    assert pen[0, 0] == pytest.approx(-8.0 * math.exp(-d / 300.0) - 30.0 * math.exp(-d / 50.0))
+    far = Spread(close_weight=0.0).penalty(ProbabilisticMap(GRID), w, np.array([[505.0, 505.0]]))
+    assert far.min() == pytest.approx(-8.0)  # without the short-range part
     with pytest.raises(InputError, match="spread.radius_m"):
         Spread(radius_m=0.0)
+    with pytest.raises(InputError, match="spread.close_weight"):
+        Spread(close_weight=-1.0)
 
 
 def test_two_vehicles_on_one_small_contour_keep_apart():

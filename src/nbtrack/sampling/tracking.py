@@ -113,6 +113,12 @@ APPROACH_MIN_UNCERTAINTY = 0.5
 #: outweighs an unvisited stretch; R ~ 3 d_act makes the pull across one action area ~3.
 DEFAULT_SPREAD_M = 300.0
 DEFAULT_SPREAD_WEIGHT = 8.0
+#: Short-range part of the repulsion: length, m, and weight, log units. Teams larger than the
+#: MPC's n_max otherwise climb the same ridge as a pack, and a knot of more than n_max vehicles
+#: within ~70 m is beyond what each vehicle's MPC (n_max - 1 neighbours) can keep apart
+#: (README, "Safety above n_max"). 30 outweighs any other stage-1 difference within ~50 m.
+DEFAULT_CLOSE_M = 50.0
+DEFAULT_CLOSE_WEIGHT = 30.0
 #: A teammate's newest sample older than this (relative to this vehicle's own newest) is ignored, s.
 SPREAD_MAX_AGE_S = 300.0
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
@@ -201,22 +207,29 @@ class StraddleScore:
 
 @dataclass(frozen=True)
 class Spread:
-    """Repulsion of teammates on the same level (module doc): ``-A sum_m exp(-d_m / R)``.
+    """Repulsion of teammates (module doc): ``-sum_m (A exp(-d_m / R) + A_c exp(-d_m / R_c))``.
 
-    ``radius_m`` is R (m), ``weight`` is A (log units of the stage-1 score), ``max_age_s`` (s)
-    drops a teammate whose newest sample is that much older than this vehicle's own newest (out
-    of reach: where it is now is unknown).
+    ``radius_m`` is R (m), ``weight`` is A (log units of the stage-1 score); ``close_radius_m``
+    R_c (m) and ``close_weight`` A_c (log units, 0 turns it off) are a short-range part that
+    keeps packs of teammates from forming; ``max_age_s`` (s) drops a teammate whose newest
+    sample is that much older than this vehicle's own newest (out of reach: where it is now is
+    unknown).
     """
 
     radius_m: float = DEFAULT_SPREAD_M
     weight: float = DEFAULT_SPREAD_WEIGHT
     max_age_s: float = SPREAD_MAX_AGE_S
+    close_radius_m: float = DEFAULT_CLOSE_M
+    close_weight: float = DEFAULT_CLOSE_WEIGHT
 
     def __post_init__(self) -> None:
-        for name in ("radius_m", "weight", "max_age_s"):
+        for name in ("radius_m", "weight", "max_age_s", "close_radius_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"spread.{name}", v, "a finite number > 0")
+        v = self.close_weight
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise InputError("spread.close_weight", v, "a finite number >= 0")
 
     def mates(self, map: ProbabilisticMap, team: TeamContext, level_log10: float | None) -> np.ndarray:
         """Newest known positions (k, 2), m, of the teammates assigned the level
@@ -236,12 +249,14 @@ class Spread:
         return np.asarray(out, dtype=float).reshape(-1, 2)
 
     def penalty(self, map: ProbabilisticMap, window: Window, mates: np.ndarray) -> np.ndarray:
-        """``-A sum_m exp(-d_m / R)`` over ``window``'s cells (its shape), log units."""
+        """``-sum_m (A exp(-d_m / R) + A_c exp(-d_m / R_c))`` over ``window``'s cells (its
+        shape), log units."""
         g = map.grid
         ys, xs = g.y[window.iy0:window.iy1], g.x[window.ix0:window.ix1]
         out = np.zeros((ys.size, xs.size))
         for mx, my in mates:
-            out -= self.weight * np.exp(-np.hypot(ys[:, None] - my, xs[None, :] - mx) / self.radius_m)
+            d = np.hypot(ys[:, None] - my, xs[None, :] - mx)
+            out -= self.weight * np.exp(-d / self.radius_m) + self.close_weight * np.exp(-d / self.close_radius_m)
         return out
 
 
