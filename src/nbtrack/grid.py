@@ -112,3 +112,28 @@ class Grid:
     def flat_index(self, iy, ix) -> np.ndarray:
         """Row-major flat index of cell ``(iy, ix)``."""
         return np.asarray(iy, dtype=np.int64) * self.nx + np.asarray(ix, dtype=np.int64)
+
+    @property
+    def bounds(self) -> "Bounds":
+        """The work area's outer edges as :class:`Bounds`."""
+        return Bounds(self.xmin, self.xmax, self.ymin, self.ymax)
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """A rectangular work area ``[xmin, xmax] x [ymin, ymax]``, m (the Big-M bounds of the MILP, SPEC 8)."""
+
+    xmin: float = 0.0
+    xmax: float = 10000.0
+    ymin: float = 0.0
+    ymax: float = 10000.0
+
+    def __post_init__(self) -> None:
+        for name in ("xmin", "xmax", "ymin", "ymax"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+                raise InputError(f"area.{name}", v, "a finite coordinate in m")
+        if not self.xmax > self.xmin:
+            raise InputError("area.xmax", self.xmax, f"> area.xmin = {self.xmin} m")
+        if not self.ymax > self.ymin:
+            raise InputError("area.ymax", self.ymax, f"> area.ymin = {self.ymin} m")

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.interpolate import LinearNDInterpolator
 from scipy.spatial import QhullError, cKDTree
 
+from . import plant
 from .grid import Grid
 from .mapping.sharing import comm_components
 
@@ -227,8 +228,7 @@ def min_distance_between_steps(p0, v0, a, dt: float, substeps: int = 20) -> floa
     ``p0``, ``v0``, ``a``: (n, 2) positions, velocities and constant accelerations over the step
     of ``dt`` s; the path ``p0 + t v0 + t^2/2 a`` is evaluated at ``substeps`` + 1 instants.
     """
-    t = np.linspace(0.0, dt, substeps + 1)[:, None, None]
-    pos = p0[None] + t * v0[None] + 0.5 * t**2 * a[None]
+    pos = plant.positions_during(p0, v0, a, np.linspace(0.0, dt, substeps + 1))
     d = pair_distances(pos)
     iu = np.triu_indices(p0.shape[0], k=1)
     return float(d[:, iu[0], iu[1]].min()) if iu[0].size else float("inf")

@@ -1,0 +1,190 @@
+"""The configuration model: every value a part of nbtrack takes, with one name, one default and
+one validation each (paper Section IV; SPEC decisions where the paper is open).
+
+The sections here are what the parts use directly: the sampler takes :class:`Sampling`, the
+controller :class:`Control`, the simulation :class:`Output` and :class:`Faults`. A scenario
+(:mod:`nbtrack.scenario`) is these sections plus the team, the seed and the plume; it adds the
+checks that need more than one section or the sampler registry.
+
+Defaults that differ from the paper's literal choice are stated once, here (each is one setting
+away from the paper's: docs/mission.md, "Decisions beyond the paper"):
+
+- ``Sampling.strategy = "track-escort"`` (paper: ``"paper"``),
+- ``Control.formulation = "fast"`` (paper: ``"paper"``; exact, same optimum),
+- ``Control.com_polygon = "inscribed"`` (paper: ``"paper"``),
+- ``Control.collision_margin = "between-steps"`` (paper: ``"none"``).
+
+This module imports nothing of nbtrack but its errors, so every part can use it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from .errors import InputError
+
+
+class Section(BaseModel):
+    """A validated, immutable configuration section: unknown keys, NaN and infinity are refused."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
+
+
+#: Impact-area weightings of the paper's sampler (SPEC decision 3); ``literal`` is the paper as printed.
+WEIGHTING_NAMES = ("literal", "decay", "gaussian")
+
+
+class Sampling(Section):
+    """The adaptive sampler (Section III; paper values of IV-B, IV-D)."""
+
+    strategy: str = Field(default="track-escort", description="sampling strategy name (\"paper\": the sampler "
+                          "as printed; see docs/tracking.md)")
+    action_range: float = Field(default=90.0, gt=0, description="d_act, half-width of the action area (eq. 15), m")
+    impact_range: float = Field(default=90.0, ge=0, description="d_imp, half-width of the impact area (eq. 14), m")
+    n_candidates: int = Field(default=6, ge=1, description="n_c, candidates of stage 1")
+    lifetime: float = Field(default=25.0, gt=0, description="T_life of a sampling point, s")
+    correlation: float = Field(default=0.1, ge=0, le=1, description="r_I, correlation within the impact area")
+    noise_variance: float = Field(default=1e-4, gt=0, description="sigma^2 of the measurement noise, "
+                                  "(log10 units)^2 (SPEC decision 1)")
+    dwell: float = Field(default=1.0, gt=0, description="N_m, time to process a sample, s")
+    floor: float = Field(default=1e-12, gt=0, description="concentration floor before the log, kg/m^3")
+    weighting: Literal["literal", "decay", "gaussian"] = Field(
+        default="literal", description="impact-area weighting of the paper's sampler (SPEC decision 3)")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Sampling":
+        if self.dwell >= self.lifetime:
+            raise InputError("sampling.dwell", self.dwell,
+                             f"< sampling.lifetime = {self.lifetime} s (a point must be processable before it expires)")
+        if self.weighting == "gaussian" and not 0 < self.correlation < 1:
+            raise InputError("sampling.correlation", self.correlation, "0 < r_I < 1 for the gaussian weighting")
+        return self
+
+    @property
+    def floor_log10(self) -> float:
+        """The floor in log10 kg m-3."""
+        return math.log10(self.floor)
+
+
+def between_steps_d_col(d_col: float, v_max: float, a_max: float, sample_time: float) -> float:
+    """The safety distance (m) to impose at the steps so that no pair comes closer than ``d_col``
+    while flying between them.
+
+    The MILP constrains positions at the sample instants only. In one step two vehicles move
+    relative to each other by at most ``2 v_max T_s`` along a path that leaves the chord by at most
+    ``2 a_max T_s^2 / 8`` (the relative acceleration is at most ``2 a_max``). A chord whose ends are
+    at least ``D`` from the other vehicle passes no closer than ``sqrt(D^2 - (v_max T_s)^2)``, so
+    ``D = sqrt(d_col^2 + (v_max T_s)^2) + a_max T_s^2 / 4`` keeps ``d_col`` at all times
+    (20 m, 10 m/s, 3 m/s^2, 1 s -> 23.1 m).
+    """
+    return math.hypot(d_col, v_max * sample_time) + a_max * sample_time**2 / 4.0
+
+
+class Control(Section):
+    """The distributed MPC (Section II; paper values of IV-B, IV-C)."""
+
+    horizon: int = Field(default=5, ge=1, le=50, description="N, prediction horizon, steps")
+    sample_time: float = Field(default=1.0, gt=0, description="T_s, s")
+    v_max: float = Field(default=10.0, gt=0, description="maximum speed, m/s")
+    a_max: float = Field(default=3.0, gt=0, description="maximum acceleration, m/s^2")
+    n_gamma: int = Field(default=8, ge=3, le=64, description="faces of the polygonal distance/limit approximations")
+    d_com: float = Field(default=3000.0, gt=0, description="maximum pair distance kept by the MPC, m")
+    d_col: float = Field(default=20.0, gt=0, description="safety distance, m")
+    q_z: float = Field(default=10.0, ge=0, description="weight of the target distances (eq. 13)")
+    q_delta: float = Field(default=6000.0, ge=0, description="penalty of a violated condition (eq. 13)")
+    q_u: float = Field(default=0.1, ge=0, description="weight of the control effort (eq. 13)")
+    n_max: int = Field(default=3, ge=1, le=8, description="most vehicles in a local subsystem, oneself included")
+    time_limit: float = Field(default=1.0, gt=0, description="per-solve wall-clock time limit, s")
+    formulation: Literal["paper", "fast"] = Field(default="fast", description="MILP formulation "
+                                                  "(fast: exact, same optimum as paper, see docs/control.md)")
+    com_polygon: Literal["inscribed", "paper"] = Field(
+        default="inscribed", description="inscribed: the d_com polygon lies inside the d_com circle, so the "
+        "Euclidean pair distance never exceeds d_com; paper: faces at d_com as in eq. 4 (up to d_com/cos(pi/n_gamma))")
+    collision_margin: Literal["between-steps", "none"] = Field(
+        default="between-steps", description="between-steps: the MPC keeps a larger distance at the steps so "
+        "that no pair comes closer than d_col between them either; none: d_col at the steps only, as in the paper")
+    eps: float = Field(default=0.01, gt=0, lt=1, description="the paper's small epsilon of eqs. 6, 10, 12 "
+                       "(m, and a count for eq. 12)")
+    mip_rel_gap: float = Field(default=1e-7, ge=0, lt=1, description="relative MIP gap at which a solve may stop")
+
+    @model_validator(mode="after")
+    def _distances(self) -> "Control":
+        if self.d_col >= self.d_com:
+            raise InputError("control.d_col", self.d_col, f"< control.d_com = {self.d_com} m")
+        if self.d_col_at_steps >= self.d_com:
+            raise InputError("control.d_col", self.d_col,
+                             f"a safety distance whose between-steps margin sqrt(d_col^2 + (v_max T_s)^2) + "
+                             f"a_max T_s^2 / 4 = {self.d_col_at_steps:.6g} m stays < control.d_com = "
+                             f"{self.d_com} m (or collision_margin = \"none\")")
+        return self
+
+    @property
+    def d_col_at_steps(self) -> float:
+        """The pair distance the MILP keeps at the steps, m: ``d_col``, or with the between-steps
+        margin :func:`between_steps_d_col` so that no pair comes closer than ``d_col`` in flight."""
+        if self.collision_margin == "between-steps":
+            return between_steps_d_col(self.d_col, self.v_max, self.a_max, self.sample_time)
+        return self.d_col
+
+    @property
+    def d_com_face(self) -> float:
+        """Distance (m) of the communication polygon's faces (eqs. 4-6): ``d_com`` as in the paper
+        (the Euclidean distance may then reach d_com / cos(pi / n_gamma)); inscribed in the d_com
+        circle with ``com_polygon = "inscribed"``."""
+        return self.d_com * math.cos(math.pi / self.n_gamma) if self.com_polygon == "inscribed" else self.d_com
+
+    @property
+    def v_face(self) -> float:
+        """Distance of the speed polygon's faces from 0 (m/s): inscribed, so |v| <= v_max (SPEC 7)."""
+        return self.v_max * math.cos(math.pi / self.n_gamma)
+
+    @property
+    def a_face(self) -> float:
+        """Distance of the acceleration polygon's faces from 0 (m/s^2): inscribed, |a| <= a_max."""
+        return self.a_max * math.cos(math.pi / self.n_gamma)
+
+
+class Output(Section):
+    """What the run records besides the always-written results."""
+
+    snapshot_hours: tuple[Annotated[float, Field(ge=0)], ...] = Field(
+        default=(1.5, 4.0), description="times of the Fig. 3(a)-(b) snapshots, h (the end is always drawn)"
+    )
+    metrics_interval: float = Field(default=900.0, gt=0, description="time between metric evaluations, s")
+    progress: bool = Field(default=True, description="show a progress bar")
+    checkpoint_minutes: float | None = Field(
+        default=None, gt=0, description="write a checkpoint every this many simulated minutes (None: never)")
+
+
+class VehicleLoss(Section):
+    """A vehicle that stops for good at time ``at``: no flying, sampling or communicating after it."""
+
+    vehicle: int = Field(ge=0, description="index of the lost vehicle in ``vehicles``")
+    at: float = Field(ge=0, description="time of the loss, s (effective from the first step at or after it)")
+    reassign: bool = Field(default=False, description="its level is taken over by the nearest vehicle")
+
+
+class Outage(Section):
+    """A communication outage over ``[start, end)`` s for ``vehicles`` (empty: the whole team)."""
+
+    start: float = Field(ge=0, description="first second of the outage, s")
+    end: float = Field(gt=0, description="end of the outage (exclusive), s")
+    vehicles: tuple[Annotated[int, Field(ge=0)], ...] = Field(
+        default=(), description="vehicles whose links are down; empty: every link")
+
+
+class Faults(Section):
+    """Faults injected into a run (docs/robustness.md); the defaults inject none."""
+
+    vehicle_loss: tuple[VehicleLoss, ...] = Field(default=(), description="vehicles lost during the run")
+    message_drop: float = Field(default=0.0, ge=0, lt=1, description=(
+        "probability that a link's sample exchange is lost in a step (each link and step independently)"))
+    outages: tuple[Outage, ...] = Field(default=(), description="intervals without communication")
+
+    @property
+    def comm(self) -> bool:
+        """True when communication faults (drops or outages) are configured."""
+        return self.message_drop > 0 or bool(self.outages)
