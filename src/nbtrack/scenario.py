@@ -17,28 +17,24 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
+from .config import Control, Faults, Outage, Output, Sampling, Section, VehicleLoss  # noqa: F401 (the sections, re-exported)
 from .errors import InputError
-
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
 
 
 def _known_strategy(name: str | None) -> str | None:
     """``name`` if it is a registered sampling strategy (or None), else an error naming the choices."""
-    from .sampling.sampler import SAMPLERS
+    from .sampling import SAMPLERS
 
     if name is not None and name not in SAMPLERS:
         raise ValueError(f"one of {sorted(SAMPLERS)}")
     return name
 
 
-class Vehicle(_Section):
+class Vehicle(Section):
     """One UAV: where it starts and which level it tracks."""
 
     start: tuple[float, float] = Field(description="start position (x, y), m")
@@ -48,104 +44,7 @@ class Vehicle(_Section):
     _strategy = field_validator("strategy")(_known_strategy)
 
 
-class Sampling(_Section):
-    """The adaptive sampler (Section III; paper values of IV-D, IV-B)."""
-
-    strategy: str = Field(default="track-escort", description="sampling strategy name (\"paper\": the sampler as printed; see docs/tracking.md)")
-    action_range: float = Field(default=90.0, gt=0, description="d_act, half-width of the action area (eq. 15), m")
-    impact_range: float = Field(default=90.0, ge=0, description="d_imp, half-width of the impact area (eq. 14), m")
-    n_candidates: int = Field(default=6, ge=1, description="n_c, candidates of stage 1")
-    lifetime: float = Field(default=25.0, gt=0, description="T_life of a sampling point, s")
-    correlation: float = Field(default=0.1, ge=0, le=1, description="r_I, correlation within the impact area")
-    noise_variance: float = Field(default=1e-4, ge=0, description="sigma^2 of the measurement noise, (log10 units)^2")
-    dwell: float = Field(default=1.0, gt=0, description="N_m, time to process a sample, s")
-    floor: float = Field(default=1e-12, gt=0, description="concentration floor before the log, kg/m^3")
-
-    _strategy = field_validator("strategy")(_known_strategy)
-
-    @model_validator(mode="after")
-    def _dwell_fits(self) -> "Sampling":
-        if self.dwell >= self.lifetime:
-            raise InputError("sampling.dwell", self.dwell,
-                             f"< sampling.lifetime = {self.lifetime} s (a point must be processable before it expires)")
-        return self
-
-
-class Control(_Section):
-    """The distributed MPC (Section II; paper values of IV-B, IV-C)."""
-
-    horizon: int = Field(default=5, ge=1, le=50, description="N, prediction horizon, steps")
-    sample_time: float = Field(default=1.0, gt=0, description="T_s, s")
-    v_max: float = Field(default=10.0, gt=0, description="maximum speed, m/s")
-    a_max: float = Field(default=3.0, gt=0, description="maximum acceleration, m/s^2")
-    n_gamma: int = Field(default=8, ge=3, le=64, description="faces of the polygonal distance/limit approximations")
-    d_com: float = Field(default=3000.0, gt=0, description="maximum pair distance kept by the MPC, m")
-    d_col: float = Field(default=20.0, gt=0, description="safety distance, m")
-    q_z: float = Field(default=10.0, ge=0, description="weight of the target distances")
-    q_delta: float = Field(default=6000.0, ge=0, description="penalty of a violated condition")
-    q_u: float = Field(default=0.1, ge=0, description="weight of the control effort")
-    n_max: int = Field(default=3, ge=1, le=8, description="most vehicles in a local subsystem")
-    time_limit: float = Field(default=1.0, gt=0, description="per-solve time limit, s")
-    formulation: Literal["paper", "fast"] = Field(default="fast", description="MILP formulation "
-                                                  "(fast: exact, same optimum as paper, see docs/control.md)")
-    com_polygon: Literal["inscribed", "paper"] = Field(
-        default="inscribed", description="inscribed: the d_com polygon lies inside the d_com circle, so the "
-        "Euclidean pair distance never exceeds d_com; paper: faces at d_com as in eq. 4 (up to d_com/cos(pi/n_gamma))")
-    collision_margin: Literal["between-steps", "none"] = Field(
-        default="between-steps", description="between-steps: the MPC keeps a larger distance at the steps so "
-        "that no pair comes closer than d_col between them either; none: d_col at the steps only, as in the paper")
-
-    @model_validator(mode="after")
-    def _distances(self) -> "Control":
-        if self.d_col >= self.d_com:
-            raise InputError("control.d_col", self.d_col, f"< control.d_com = {self.d_com} m")
-        return self
-
-
-class Output(_Section):
-    """What the run records besides the always-written results."""
-
-    snapshot_hours: tuple[Annotated[float, Field(ge=0)], ...] = Field(
-        default=(1.5, 4.0), description="times of the Fig. 3(a)-(b) snapshots, h (the end is always drawn)"
-    )
-    metrics_interval: float = Field(default=900.0, gt=0, description="time between metric evaluations, s")
-    progress: bool = Field(default=True, description="show a progress bar")
-    checkpoint_minutes: float | None = Field(
-        default=None, gt=0, description="write a checkpoint every this many simulated minutes (None: never)")
-
-
-class VehicleLoss(_Section):
-    """A vehicle that stops for good at time ``at``: no flying, sampling or communicating after it."""
-
-    vehicle: int = Field(ge=0, description="index of the lost vehicle in ``vehicles``")
-    at: float = Field(ge=0, description="time of the loss, s (effective from the first step at or after it)")
-    reassign: bool = Field(default=False, description="its level is taken over by the nearest vehicle")
-
-
-class Outage(_Section):
-    """A communication outage over ``[start, end)`` s for ``vehicles`` (empty: the whole team)."""
-
-    start: float = Field(ge=0, description="first second of the outage, s")
-    end: float = Field(gt=0, description="end of the outage (exclusive), s")
-    vehicles: tuple[Annotated[int, Field(ge=0)], ...] = Field(
-        default=(), description="vehicles whose links are down; empty: every link")
-
-
-class Faults(_Section):
-    """Faults injected into a run (issue 9); the defaults inject none."""
-
-    vehicle_loss: tuple[VehicleLoss, ...] = Field(default=(), description="vehicles lost during the run")
-    message_drop: float = Field(default=0.0, ge=0, lt=1, description=(
-        "probability that a link's sample exchange is lost in a step (each link and step independently)"))
-    outages: tuple[Outage, ...] = Field(default=(), description="intervals without communication")
-
-    @property
-    def comm(self) -> bool:
-        """True when communication faults (drops or outages) are configured."""
-        return self.message_drop > 0 or bool(self.outages)
-
-
-class Scenario(_Section):
+class Scenario(Section):
     """A whole mission."""
 
     name: str = Field(default="paper", pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
@@ -169,6 +68,10 @@ class Scenario(_Section):
         if self.output.metrics_interval < self.control.sample_time:
             raise InputError("output.metrics_interval", self.output.metrics_interval,
                              f">= control.sample_time = {self.control.sample_time} s")
+        try:
+            _known_strategy(self.sampling.strategy)
+        except ValueError as exc:
+            raise InputError("sampling.strategy", self.sampling.strategy, str(exc)) from None
         self._check_vehicles()
         self._check_faults()
         return self
