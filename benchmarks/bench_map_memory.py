@@ -17,7 +17,8 @@ import numpy as np
 
 from nbtrack.grid import Grid
 from nbtrack.mapping import Exchange, Window
-from nbtrack.sampling import SamplingParams, make_sampler
+from nbtrack.config import Sampling
+from nbtrack.sampling import make_sampler, new_map
 
 
 def track(n: int, km: float, rng: np.random.Generator) -> np.ndarray:
@@ -31,9 +32,9 @@ def track(n: int, km: float, rng: np.random.Generator) -> np.ndarray:
     return xy
 
 
-def share_cost(n: int, grid: Grid, params: SamplingParams, steps: int = 3000) -> float:
+def share_cost(n: int, grid: Grid, params: Sampling, steps: int = 3000) -> float:
     """Mean cost of :meth:`Exchange.share` per step, us, each vehicle sampling every 7 steps."""
-    team = [params.new_map(grid, v) for v in range(n)]
+    team = [new_map(params, grid, v) for v in range(n)]
     ex = Exchange(team)
     pos = grid.xmin + 1000.0 + np.random.default_rng(1).uniform(0.0, 2000.0, (n, 2))
     spent = 0.0
@@ -55,11 +56,11 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     xy = track(args.samples, args.km, rng)
-    params = SamplingParams()
+    params = Sampling()
 
     tracemalloc.start()
     grid = Grid.from_extent(0.0, args.km * 1000.0, 0.0, args.km * 1000.0, 10.0)
-    m = params.new_map(grid, 0)
+    m = new_map(params, grid, 0)
     for k, (x, y) in enumerate(xy):
         m.record(float(k), float(x), float(y), float(rng.normal(-6.0, 1.0)))
     current, peak = tracemalloc.get_traced_memory()
@@ -68,7 +69,7 @@ def main() -> None:
     print(f"map memory: {current / 2**20:.2f} MiB held, {peak / 2**20:.2f} MiB peak (tracemalloc)")
 
     where = xy[-1]
-    win = Window.around(grid, *where, params.d_act)
+    win = Window.around(grid, *where, params.action_range)
     n_near = len(m.samples_in(win.grown(m.estimator.reach)))
     print(f"samples reaching the last action area: {n_near}")
     paper, rand = make_sampler("paper", params), make_sampler("random", params)
@@ -81,7 +82,7 @@ def main() -> None:
             fn()
         print(f"{label}: {1e3 * (time.perf_counter() - t0) / n:.3f} ms")
 
-    dense = params.new_map(grid, 1)
+    dense = new_map(params, grid, 1)
     for k, (dx, dy) in enumerate(rng.uniform(-185.0, 185.0, size=(300, 2))):
         dense.record(float(k), float(where[0] + dx), float(where[1] + dy), float(rng.normal(-6.0, 1.0)))
     n = 300

@@ -23,7 +23,8 @@ import numpy as np
 from nbtrack import metrics
 from nbtrack.plume import GaussianPlume, default_plume, read_field
 from nbtrack.sampling import make_sampler
-from nbtrack.sampling.harness import HarnessConfig, default_starts, fly, fly_team, plot_tracks
+from nbtrack.plots import tracks as plot_tracks
+from nbtrack.sim.harness import HarnessConfig, default_starts, fly, fly_team
 
 
 #: The second plume shape (not tuned on): class C instead of B, another source, wind and turn.
@@ -110,7 +111,7 @@ def main() -> None:
             share, reach, cov, n, ms = [], [], [], [], []
             for seed in seed_range(args.seeds):
                 t0 = time.perf_counter()
-                f = fly(field, make_sampler(name, config.params), level, start, seed, config, "outside")
+                f = fly(field, make_sampler(name, config.sampling), level, start, seed, config, "outside")
                 ms.append(1e3 * (time.perf_counter() - t0) / max(f.proposals, 1))
                 share.append(float(np.mean(f.on_level)) if f.on_level.size else float("nan"))
                 reach.append(f.first_reach_s)

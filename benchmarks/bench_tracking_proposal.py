@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 from nbtrack.plume import default_plume
-from nbtrack.sampling import make_sampler
-from nbtrack.sampling.harness import HarnessConfig, fly
+from nbtrack.sampling import make_sampler, new_map
+from nbtrack.sim.harness import HarnessConfig, fly
 
 
 def main() -> None:
@@ -26,9 +26,9 @@ def main() -> None:
     field = default_plume()
     config = HarnessConfig(hours=args.hours)
     for level in (1e-5, 1e-7):
-        sampler = make_sampler(args.sampler, config.params)
+        sampler = make_sampler(args.sampler, config.sampling)
         f = fly(field, sampler, level, (500.0, 500.0), 0, config, "outside")
-        m = config.params.new_map(field.grid, 0)
+        m = new_map(config.sampling, field.grid, 0)
         rng = np.random.default_rng(0)
         for (x, y), t, z in zip(f.sample_xy, f.sample_t, f.sample_true_log10):
             m.record(float(t), float(x), float(y), float(z + rng.normal(0.0, 0.01)))

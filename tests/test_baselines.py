@@ -8,12 +8,11 @@ import pytest
 from nbtrack.errors import InputError
 from nbtrack.grid import Grid
 from nbtrack.mapping import CellStats, ImpactAreaEstimator, ProbabilisticMap, Window, literal_kernel
-from nbtrack.sampling import SAMPLERS, SamplingParams, make_sampler
+from nbtrack.config import Control, Sampling
+from nbtrack.sampling import SAMPLERS, TeamContext, bind_team, make_sampler
 from nbtrack.sampling.baselines import (
     BoundaryFollower,
     LawnmowerSampler,
-    TeamContext,
-    bind_team,
     lane_spacing,
     ping_pong,
     straddle_score,
@@ -33,7 +32,7 @@ def cellwise_map(grid=GRID, vehicle=0):
 def test_every_baseline_is_registered_and_builds():
     for name in ("straddle", "lawnmower", "follower", "random", "paper"):
         assert name in SAMPLERS
-        assert make_sampler(name, SamplingParams()).name == name
+        assert make_sampler(name, Sampling()).name == name
 
 
 def test_straddle_score_is_bryan_et_al():
@@ -47,7 +46,7 @@ def test_straddle_score_is_bryan_et_al():
 
 def test_straddle_picks_the_best_score_of_the_action_area():
     m = cellwise_map()
-    params = SamplingParams(d_act=20.0, d_imp=0.0)
+    params = Sampling(action_range=20.0, impact_range=0.0)
     w = Window.around(GRID, 505.0, 505.0, 20.0)
     for iy in range(w.iy0, w.iy1):  # every cell of the 5 x 5 action area known, far from the level
         for ix in range(w.ix0, w.ix1):
@@ -59,13 +58,13 @@ def test_straddle_picks_the_best_score_of_the_action_area():
 
 
 def test_team_context_is_checked():
-    for bad in (dict(vehicle=3, n_vehicles=3), dict(vehicle=0, n_vehicles=0), dict(vehicle=0, n_vehicles=2, d_com=0)):
+    for bad in (dict(vehicle=3, n_vehicles=3), dict(vehicle=0, n_vehicles=0), dict(vehicle=0, n_vehicles=2, duration=0)):
         with pytest.raises(InputError):
             TeamContext(grid=GRID, **bad)
 
 
 def test_bind_team_is_a_no_op_for_samplers_without_bind():
-    s = make_sampler("random", SamplingParams())
+    s = make_sampler("random", Sampling())
     assert bind_team(s, TeamContext(0, 1, GRID)) is s
 
 
@@ -97,7 +96,7 @@ def test_longer_missions_get_denser_lanes():
 
 def test_lawnmower_proposes_the_waypoint_after_its_own_samples():
     team = TeamContext(1, 3, BIG, 7200.0)
-    lm = LawnmowerSampler(SamplingParams(), team)
+    lm = LawnmowerSampler(Sampling(), team)
     m = cellwise_map(BIG, vehicle=1)
     path = lm.path(m)
     first = lm.propose(m, (500.0, 500.0), 1e-7, RNG)
@@ -123,13 +122,14 @@ def test_simulation_binds_each_vehicle_to_its_team_context():
     scn = paper_scenario()
     scn = scn.replace(sampling={**scn.sampling.model_dump(), "strategy": "lawnmower"})
     mission = Mission(scn, default_plume())
-    assert [s.team.vehicle for s in mission.samplers] == [0, 1, 2]
-    assert {s.team.n_vehicles for s in mission.samplers} == {3}
-    assert mission.samplers[0].team.duration == scn.duration
+    samplers = [v.sampler for v in mission.vehicles]
+    assert [s.team.vehicle for s in samplers] == [0, 1, 2]
+    assert {s.team.n_vehicles for s in samplers} == {3}
+    assert samplers[0].team.duration == scn.duration and samplers[0].team.control == scn.control
 
 
 def test_follower_searches_straight_then_turns_toward_the_level():
-    f = BoundaryFollower(SamplingParams(), step=100.0, turn=30.0)
+    f = BoundaryFollower(Sampling(), step=100.0, turn=30.0)
     m = cellwise_map()
     first = f.propose(m, (105.0, 105.0), 1e-7, RNG)  # no samples: toward the centre (500, 500)
     assert first[0] > 105 and first[1] > 105 and abs(first[0] - first[1]) < 11
@@ -145,7 +145,7 @@ def test_follower_searches_straight_then_turns_toward_the_level():
 
 
 def test_follower_turns_away_from_the_border():
-    f = BoundaryFollower(SamplingParams(), step=100.0)
+    f = BoundaryFollower(Sampling(), step=100.0)
     m = cellwise_map()
     m.record(0.0, 805.0, 505.0, -9.0)
     m.record(1.0, 955.0, 505.0, -9.0)  # heading +x into the border

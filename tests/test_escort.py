@@ -5,12 +5,12 @@ import numpy as np
 
 from nbtrack.grid import Grid
 from nbtrack.mapping import Sample
-from nbtrack.sampling import SamplingParams, make_sampler
-from nbtrack.sampling.baselines import TeamContext
+from nbtrack.config import Control, Sampling
+from nbtrack.sampling import TeamContext, make_sampler, new_map
 from nbtrack.sampling.escort import Escort
 
 GRID = Grid.from_extent(0, 10000, 0, 10000, 10.0)
-PARAMS = SamplingParams()
+PARAMS = Sampling()
 
 
 class Fixed:
@@ -23,7 +23,7 @@ class Fixed:
 def team_map(on_level: int, mate_at: tuple[float, float]):
     """A map of vehicle 1 (level 1e-5) with ``on_level`` of its own samples at 1e-5 near (1000, 1000)
     and one sample of vehicle 0 (level 1e-7) at ``mate_at``."""
-    m = PARAMS.new_map(GRID, 1)
+    m = new_map(PARAMS, GRID, 1)
     for k in range(on_level):
         m.record(float(k), 1000.0 + 10 * (k % 30), 1000.0 + 10 * (k // 30), -5.0)
     m.add(Sample(id=(0 << 40) | 0, vehicle=0, t=float(on_level), x=mate_at[0], y=mate_at[1], z=-7.0))
@@ -32,7 +32,7 @@ def team_map(on_level: int, mate_at: tuple[float, float]):
 
 def escort():
     e = Escort(Fixed(), PARAMS, stretch=0.85, min_on_level=50)
-    e.bind(TeamContext(1, 2, GRID, d_com=3000.0, levels=(1e-7, 1e-5)))
+    e.bind(TeamContext(1, 2, GRID, control=Control(d_com=3000.0), levels=(1e-7, 1e-5)))
     return e
 
 
@@ -40,7 +40,7 @@ def test_steps_towards_a_far_outer_teammate_once_its_level_is_sampled():
     e = escort()
     here = np.array([1100.0, 1100.0])
     x, y = e.propose(team_map(60, (4000.0, 1100.0)), here, 1e-5, np.random.default_rng(0))
-    assert np.hypot(x - here[0], y - here[1]) <= PARAMS.d_act + 10
+    assert np.hypot(x - here[0], y - here[1]) <= PARAMS.action_range + 10
     assert x > here[0] + 70 and abs(y - here[1]) <= 10  # towards the teammate, one action range
     assert e.escorting == 1
 
@@ -56,8 +56,8 @@ def test_tracks_its_own_level_when_not_stretched_or_not_yet_sampled():
 
 def test_the_outermost_vehicle_never_escorts():
     e = Escort(Fixed(), PARAMS, min_on_level=1)
-    e.bind(TeamContext(0, 2, GRID, d_com=3000.0, levels=(1e-7, 1e-5)))
-    m = PARAMS.new_map(GRID, 0)
+    e.bind(TeamContext(0, 2, GRID, control=Control(d_com=3000.0), levels=(1e-7, 1e-5)))
+    m = new_map(PARAMS, GRID, 0)
     for k in range(5):
         m.record(float(k), 1000.0 + 10 * k, 1000.0, -7.0)
     m.add(Sample(id=(1 << 40) | 0, vehicle=1, t=9.0, x=9000.0, y=9000.0, z=-5.0))
@@ -74,20 +74,20 @@ def test_escorts_fan_out_instead_of_converging_on_one_line():
     """Vehicle 2 (1e-5) escorts vehicle 0 (1e-7, far east); vehicle 1 (1e-6) is 30 m north of it.
     With the spread rule the step still heads east but away from vehicle 1 (vehicles yield to
     lower indices); without, it is the straight step, whoever is near."""
-    from nbtrack.sampling.tracking import Spread
+    from nbtrack.sampling.track import Spread
 
-    m = PARAMS.new_map(GRID, 2)
+    m = new_map(PARAMS, GRID, 2)
     for k in range(60):
         m.record(float(k), 1000.0 + 10 * (k % 30), 1000.0 + 10 * (k // 30), -5.0)
     m.add(Sample(id=(0 << 40) | 0, vehicle=0, t=60.0, x=4000.0, y=1100.0, z=-7.0))
     m.add(Sample(id=(1 << 40) | 0, vehicle=1, t=60.0, x=1100.0, y=1130.0, z=-6.0))
-    team = TeamContext(2, 3, GRID, d_com=3000.0, levels=(1e-7, 1e-6, 1e-5))
+    team = TeamContext(2, 3, GRID, control=Control(d_com=3000.0), levels=(1e-7, 1e-6, 1e-5))
     here = np.array([1100.0, 1100.0])
     fan = Escort(Fixed(), PARAMS, min_on_level=50, spread=Spread())
     fan.bind(team)
     x, y = fan.propose(m, here, 1e-5, np.random.default_rng(0))
     assert x > here[0] + 30 and y < here[1] - 30  # east, and south: away from vehicle 1
-    assert np.hypot(x - here[0], y - here[1]) <= PARAMS.d_act * np.sqrt(2) + 10
+    assert np.hypot(x - here[0], y - here[1]) <= PARAMS.action_range * np.sqrt(2) + 10
     straight = Escort(Fixed(), PARAMS, min_on_level=50)
     straight.bind(team)
     x, y = straight.propose(m, here, 1e-5, np.random.default_rng(0))

@@ -123,7 +123,7 @@ def test_time_limit_too_small_brakes_every_step_and_is_logged(tmp_path):
 
 def test_impossible_state_falls_back_and_the_run_goes_on():
     m = sim.Mission(two(30), small_field())
-    m.state[0, 2:] = [45.0, 0.0]  # 4.5 v_max: no admissible plan exists
+    m.vehicles[0].state[2:] = [45.0, 0.0]  # 4.5 v_max: no admissible plan exists
     for _ in range(5):
         m.step()
     reasons = [e["reason"] for e in m.record.fallback_log if e["vehicle"] == 0]
@@ -203,11 +203,11 @@ def test_drops_and_outage_resynchronise_every_sample():
     apart = False
     while m.k < scn.steps:
         m.step()
-        apart |= m.maps[0].ids != m.maps[1].ids
+        apart |= m.vehicles[0].map.ids != m.vehicles[1].map.ids
     assert apart and m.record.comm["links_in_outage"] == 70 and m.record.comm["links_dropped"] > 10
     m.exchange.share_components([[0, 1]])  # contact (re)established
     taken = {(int(r[1]), r[0]) for r in m.record.samples}
-    for mp in m.maps:
+    for mp in (v.map for v in m.vehicles):
         held = {(int(v), t) for v, t in zip(mp.column("vehicle"), mp.column("t"))}
         assert held == taken and len(mp) == len(taken)  # nothing lost, nothing twice
 
@@ -224,8 +224,8 @@ def test_resume_is_identical_to_an_uninterrupted_run(tmp_path):
     sim.run(scn, fld, out=tmp_path / "straight")
     part = sim.run(scn, fld, out=tmp_path / "split", steps=300)
     assert part.metrics["stopped_at_step"] == 300
-    meta, _ = checkpoint.load(tmp_path / "split" / checkpoint.FILENAME)
-    assert meta["k"] == 300
+    _, state = checkpoint.load(tmp_path / "split" / checkpoint.FILENAME)
+    assert state["k"] == 300
     res = sim.resume(tmp_path / "split", fld)
     assert res.metrics["steps"] == 600 and "stopped_at_step" not in res.metrics
     same_folders(tmp_path / "straight", tmp_path / "split")
@@ -257,7 +257,7 @@ def test_ctrl_c_writes_checkpoint_and_partial_results(tmp_path, monkeypatch):
         sim.run(scn, fld, out=tmp_path / "r")
     assert info.value.result.metrics["stopped_at_step"] == 10
     assert json.loads((tmp_path / "r" / "metrics.json").read_text())["steps"] == 10
-    assert checkpoint.load(tmp_path / "r" / checkpoint.FILENAME)[0]["k"] == 10
+    assert checkpoint.load(tmp_path / "r" / checkpoint.FILENAME)[1]["k"] == 10
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     monkeypatch.setattr(sim.Mission, "step", step)
     res = sim.resume(tmp_path / "r", fld, steps=20)
@@ -319,7 +319,7 @@ def test_sigkill_then_resume_is_identical(tmp_path):
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
     assert not (out / "metrics.json").exists()  # killed mid-run: no results yet
-    assert checkpoint.load(out / checkpoint.FILENAME)[0]["k"] < 90
+    assert checkpoint.load(out / checkpoint.FILENAME)[1]["k"] < 90
     sim.resume(out, fld)
     sim.run(scn, fld, out=tmp_path / "straight")
     same_folders(tmp_path / "straight", out)
@@ -358,19 +358,56 @@ def test_corrupted_foreign_and_mismatched_checkpoints(tmp_path):
 
 def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
     path = tmp_path / checkpoint.FILENAME
-    checkpoint.save(path, {"k": 1}, {"a": np.arange(4)})
+    m = sim.Mission(two(20), small_field())
+    m.step()
+    checkpoint.save(path, m)
     before = path.read_bytes()
 
     def torn(fh, **arrays):
         fh.write(b"PK\x03\x04 half a zip")
         raise OSError("disk full")
 
+    m.step()
     monkeypatch.setattr(np, "savez", torn)
     with pytest.raises(OSError):
-        checkpoint.save(path, {"k": 2}, {"a": np.arange(5)})
+        checkpoint.save(path, m)
     assert path.read_bytes() == before
-    meta, arrays = checkpoint.load(path)
-    assert meta["k"] == 1 and arrays["a"].tolist() == [0, 1, 2, 3]
+    _, state = checkpoint.load(path)
+    assert state["k"] == 1 and state["record"]["trajectory"].shape[0] == 1
+
+
+def _rewrite_meta(src: Path, dst: Path, edit) -> None:
+    """Copy checkpoint ``src`` to ``dst`` with its metadata JSON changed by ``edit(meta)`` (hashes kept)."""
+    with np.load(src, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    meta = json.loads(bytes(data.pop("__meta__")))
+    edit(meta)
+    blob = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    dst.mkdir()
+    np.savez(dst / checkpoint.FILENAME, __meta__=blob, **data)
+
+
+@pytest.mark.parametrize("what", ["step index", "level", "alive flag", "wall time", "fallback count",
+                                  "stored scenario"])
+def test_edited_checkpoint_metadata_is_refused(tmp_path, capsys, what):
+    fld_file = tmp_path / "hill.nc"
+    from nbtrack.plume import write_field
+
+    write_field(small_field(), fld_file)
+    scn = two(20, output={"progress": False, "checkpoint_minutes": 0.25}).replace(plume=str(fld_file))
+    sim.run(scn, out=tmp_path / "r", steps=10)
+    edits = {
+        "step index": lambda m: m["state"].update(k=5),
+        "level": lambda m: m["state"]["vehicles"][0].update(level=1e-5),
+        "alive flag": lambda m: m["state"]["vehicles"][1].update(alive=False),
+        "wall time": lambda m: m["state"].update(wall_s=0.0),
+        "fallback count": lambda m: m["state"]["record"].update(fallbacks=3),
+        "stored scenario": lambda m: m.update(scenario=m["scenario"].replace("seed = 5", "seed = 6")),
+    }
+    _rewrite_meta(tmp_path / "r" / checkpoint.FILENAME, tmp_path / "edited", edits[what])
+    assert cli.main(["run", "--resume", str(tmp_path / "edited"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "checkpoint metadata" in err[0] and "hash mismatch" in err[0]
 
 
 def test_checkpoint_holds_no_pickle(tmp_path):
@@ -378,5 +415,5 @@ def test_checkpoint_holds_no_pickle(tmp_path):
     with np.load(tmp_path / "r" / checkpoint.FILENAME, allow_pickle=False) as z:
         assert all(z[k].dtype != object for k in z.files)
         meta = json.loads(bytes(z["__meta__"]))
-    assert meta["format"] == "nbtrack-checkpoint" and meta["version"] == 1 and meta["k"] == 20
+    assert meta["format"] == "nbtrack-checkpoint" and meta["version"] == 2 and meta["state"]["k"] == 20
     assert not any(p.name.endswith(".tmp") for p in (tmp_path / "r").iterdir())

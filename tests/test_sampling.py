@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+from pydantic import ValidationError
 import pytest
 
 from nbtrack.errors import InputError
@@ -11,26 +12,28 @@ from nbtrack.mapping import ImpactAreaEstimator, ProbabilisticMap, literal_kerne
 from nbtrack.plume import Field
 from nbtrack.sampling import (
     PointStatus,
-    SamplingParams,
     SamplingPoints,
     TwoStageSampler,
     make_sampler,
     measure,
     variance_score,
 )
-from nbtrack.sampling.harness import HarnessConfig, fly, summarise
+from nbtrack.config import Sampling
+from nbtrack.sim.harness import HarnessConfig, fly, summarise
 
 GRID = Grid.from_extent(0.0, 1000.0, 0.0, 1000.0, 10.0)
 POS = (505.0, 505.0)  # centre of cell (50, 50); action area = cells 41..59 in both axes
 
 
 def test_defaults_are_the_papers_and_ranges_are_checked():
-    p = SamplingParams()
-    assert (p.d_act, p.d_imp, p.n_c, p.t_life, p.r_i, p.sigma2, p.n_m) == (90, 90, 6, 25, 0.1, 1e-4, 1)
-    for bad in (dict(d_act=0), dict(n_c=0), dict(n_c=2.5), dict(r_i=1.5), dict(sigma2=-1),
-                dict(t_life=float("inf")), dict(weighting="nope"), dict(d_act="far")):
-        with pytest.raises(InputError):
-            SamplingParams(**bad)
+    p = Sampling()
+    assert (p.action_range, p.impact_range, p.n_candidates, p.lifetime, p.correlation, p.noise_variance,
+            p.dwell) == (90, 90, 6, 25, 0.1, 1e-4, 1)
+    for bad in (dict(action_range=0), dict(n_candidates=0), dict(n_candidates=2.5), dict(correlation=1.5),
+                dict(noise_variance=-1), dict(noise_variance=0), dict(lifetime=float("inf")), dict(weighting="nope"),
+                dict(action_range="far"), dict(weighting="gaussian", correlation=1.0)):
+        with pytest.raises((InputError, ValidationError)):
+            Sampling(**bad)
 
 
 def cellwise_map():
@@ -62,7 +65,7 @@ def test_stage_one_takes_the_max_variance_cells_and_stage_two_the_level_closest(
     once = {(42, 50): -8.0, (50, 42): -7.5, (58, 58): -6.4, (47, 53): -5.0, (55, 44): -7.0, (41, 41): -9.5}
     m = hand_built(once)
     s = make_sampler("paper")
-    s_cellwise = TwoStageSampler(SamplingParams(), variance_score, None, "paper")  # map's own estimator
+    s_cellwise = TwoStageSampler(Sampling(), variance_score, None, "paper")  # map's own estimator
     for seed in range(5):
         prop = s_cellwise.select(m, POS, 1e-6, np.random.default_rng(seed))
         w = prop.stats.window
@@ -77,7 +80,7 @@ def test_ties_are_broken_by_the_seed_not_by_array_order():
     # three candidates tie on the level gap (+-0.2 around -6); the others are farther
     once = {(42, 50): -6.2, (50, 42): -5.8, (58, 58): -6.2, (47, 53): -5.0, (55, 44): -7.0, (41, 41): -9.5}
     m = hand_built(once)
-    s = TwoStageSampler(SamplingParams(), variance_score, None, "paper")
+    s = TwoStageSampler(Sampling(), variance_score, None, "paper")
     picks = {s.select(m, POS, 1e-6, np.random.default_rng(seed)).cell for seed in range(30)}
     assert picks == {(42, 50), (50, 42), (58, 58)}
     same = {s.select(m, POS, 1e-6, np.random.default_rng(7)).cell for _ in range(5)}
@@ -182,17 +185,24 @@ def test_cli_ablate_writes_table_csv_and_pictures(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 0
 
 
-def test_agent_proposes_when_free_and_records_after_the_dwell():
-    from nbtrack.sampling import SamplingAgent
+def test_vehicle_proposes_when_free_and_records_after_the_dwell():
+    from nbtrack.sampling import new_map
+    from nbtrack.sim.vehicle import Vehicle, generators
 
-    params = SamplingParams()
-    agent = SamplingAgent(params.new_map(GRID, 2), make_sampler("paper", params), 1e-6, params,
-                          np.random.default_rng(0))
+    params = Sampling()
+    v = Vehicle(2, (505.0, 505.0), 1e-6, make_sampler("paper", params), new_map(params, GRID, 2), params,
+                generators(0, 1)[0])
     f = radial_field()
-    goal = agent.target(505.0, 505.0, 0.0)
-    assert agent.target(505.0, 505.0, 0.0) is goal and agent.proposals == 1  # kept until processed
-    assert agent.observe(f, goal.x, goal.y, 1.0).status is PointStatus.PENDING
-    assert agent.observe(f, goal.x, goal.y, 2.0).status is PointStatus.PROCESSED
-    (rec,) = agent.map.sample_records()
-    assert (rec.vehicle, rec.t, rec.x, rec.y) == (2, 2.0, goal.x, goal.y)
-    assert agent.target(goal.x, goal.y, 2.0) is not goal and agent.proposals == 2
+    v.plan(0.0)
+    goal = v.points.point
+    v.plan(0.0)
+    assert v.points.point is goal and v.proposals == 1  # kept until processed
+    v.state[:2] = goal.x, goal.y
+    event, z = v.measure(f, 1.0)
+    assert event.status is PointStatus.PENDING and z is None
+    event, z = v.measure(f, 2.0)
+    assert event.status is PointStatus.PROCESSED and z is not None
+    (rec,) = v.map.sample_records()
+    assert (rec.vehicle, rec.t, rec.x, rec.y, rec.z) == (2, 2.0, goal.x, goal.y, z)
+    v.plan(2.0)
+    assert v.points.point is not goal and v.proposals == 2

@@ -11,9 +11,10 @@ from nbtrack.grid import Grid
 from nbtrack.mapping import ProbabilisticMap, Window
 from nbtrack.mapping.gradient import GradientStats, LocalLinearEstimator
 from nbtrack.plume import Field
-from nbtrack.sampling import SAMPLERS, SamplingParams, TeamContext, bind_team, make_sampler
-from nbtrack.sampling.harness import HarnessConfig, fly, fly_team
-from nbtrack.sampling.tracking import TRACKING, CrossingScore, Spread, crossing_distance, kalman_gain
+from nbtrack.config import Sampling
+from nbtrack.sampling import SAMPLERS, TeamContext, bind_team, make_sampler
+from nbtrack.sim.harness import HarnessConfig, fly, fly_team
+from nbtrack.sampling.track import CrossingScore, Spread, crossing_distance, kalman_gain
 
 GRID = Grid.from_extent(0.0, 1000.0, 0.0, 1000.0, 10.0)
 POS = (505.0, 505.0)  # centre of cell (50, 50)
@@ -149,12 +150,14 @@ def test_track_holds_and_circles_a_small_contour():
 
 
 def test_registry_names_and_paper_unchanged():
-    assert set(TRACKING) <= set(SAMPLERS)
-    for name in TRACKING:
+    tracking = ("linear", "linear-straddle", "track-noage", "track-gain", "track", "track-nospread",
+                "track-noapproach")
+    assert set(tracking) <= set(SAMPLERS)
+    for name in tracking:
         assert make_sampler(name).name == name
     assert make_sampler("paper").estimator_for(ProbabilisticMap(GRID)).__class__.__name__ == "ImpactAreaEstimator"
     assert isinstance(CrossingScore(1e-4), CrossingScore)
-    assert SamplingParams() == SamplingParams()
+    assert Sampling() == Sampling()
 
 
 def test_freshness_is_the_latest_visit_not_the_count():

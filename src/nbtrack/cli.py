@@ -43,7 +43,7 @@ def _cmd_plume(args: argparse.Namespace) -> int:
     if args.out:
         print(f"wrote {plume.write_field(fld, args.out)}")
     if args.png:
-        from .plume.plot import plot_field
+        from .plots import plot_field
 
         print(f"wrote {plot_field(fld, args.png, plume.PAPER_LEVELS, starts=starts, source=source)}")
     return 0
@@ -202,7 +202,7 @@ def _add_ablate(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_ablate(args: argparse.Namespace) -> int:
-    from .sampling.harness import HarnessConfig, ablate, markdown_table
+    from .sim.harness import HarnessConfig, ablate, markdown_table
 
     from .errors import InputError
 

@@ -22,10 +22,9 @@ from scipy.spatial import QhullError, cKDTree
 
 from . import plant
 from .grid import Grid
+from .levels import ON_LEVEL_DECADES
 from .mapping.sharing import comm_components
 
-#: Tolerance of "on level", in decades: |log10 c - log10 l| <= ON_LEVEL_DECADES.
-ON_LEVEL_DECADES = 0.25
 #: A contour point counts as covered when a sample lies within this distance, m.
 COVERAGE_RADIUS_M = 50.0
 

@@ -173,6 +173,28 @@ class ProbabilisticMap:
         self._append(rows if len(keep) == len(ids) else rows[np.asarray(keep)])
         return len(keep)
 
+    def state_dict(self) -> dict:
+        """The samples (one array per column of :data:`ROW_DTYPE`, insertion order) and the own counter."""
+        rows = self.export_rows()
+        return {"columns": {name: rows[name] for name in ROW_DTYPE.names}, "own_seq": int(self._own_seq)}
+
+    def load_state(self, d: dict) -> None:
+        """Restore what :meth:`state_dict` returned into this empty map, after checking the rows fit its grid."""
+        cols = d["columns"]
+        k = len(cols["id"])
+        rows = np.empty(k, dtype=ROW_DTYPE)
+        for name in ROW_DTYPE.names:
+            if len(cols[name]) != k:
+                raise ValueError(f"map {self.vehicle}: column {name} has {len(cols[name])} rows, not {k}")
+            rows[name] = cols[name]
+        g = self.grid
+        if k and ((rows["iy"] < 0).any() or (rows["iy"] >= g.ny).any() or (rows["ix"] < 0).any()
+                  or (rows["ix"] >= g.nx).any() or not np.isfinite(rows["z"]).all()):
+            raise ValueError(f"map {self.vehicle} has samples off its grid or non-finite values")
+        if len(self) != 0 or self.import_rows(rows) != k:
+            raise ValueError(f"map {self.vehicle}: not empty, or duplicate sample ids")
+        self._own_seq = int(d["own_seq"])
+
     def merge(self, other: "ProbabilisticMap") -> int:
         """Union with ``other``'s samples (in place); returns how many were new."""
         return self.absorb(other, 0, None)

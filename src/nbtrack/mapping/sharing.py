@@ -91,9 +91,13 @@ class Exchange:
         """A copy of the progress matrix: ``seen[i, j]`` rows of map ``j`` that map ``i`` holds."""
         return self._seen.copy()
 
-    def load_seen(self, seen) -> None:
-        """Restore the progress matrix (checkpoints); shape (n, n) of non-negative integers."""
-        s = np.asarray(seen)
+    def state_dict(self) -> dict:
+        """The progress matrix (checkpoints)."""
+        return {"seen": self.seen}
+
+    def load_state(self, d: dict) -> None:
+        """Restore the progress matrix of :meth:`state_dict`: shape (n, n) of non-negative integers."""
+        s = np.asarray(d["seen"])
         n = len(self.maps)
         if s.shape != (n, n) or not np.issubdtype(s.dtype, np.integer) or (s < 0).any():
             raise InputError("exchange.seen", s.shape, f"an ({n}, {n}) array of row counts >= 0")

@@ -3,7 +3,7 @@
 - :class:`Field` -- a concentration grid in kg m-3 with bilinear point queries
 - :func:`default_plume` -- the embedded Gaussian plume (:mod:`nbtrack.plume.gaussian`)
 - :func:`read_field`, :func:`write_field` -- NetCDF (CF-style) and GeoTIFF in and out
-- :func:`nbtrack.plume.plot.plot_field` -- the publication picture (imports matplotlib)
+- the publication picture of a field: :func:`nbtrack.plots.plot_field`
 """
 
 from .field import LOG_FLOOR, Field, LevelRegion

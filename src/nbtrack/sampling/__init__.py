@@ -1,34 +1,38 @@
 """Sampling strategies (paper III-C) and the sampling-point bookkeeping (SPEC decision 4).
 
-- :class:`SamplingParams` -- the paper's parameters, validated.
-- :class:`Sampler` (protocol), :func:`make_sampler`, :data:`SAMPLERS` -- strategies by name
-  (``paper``, ``paper-decay``, ``paper-gaussian``, ``random``).
-- :class:`TwoStageSampler` with pluggable estimator and :class:`CandidateScore`.
-- :class:`SamplingPoints`, :class:`PointStatus`, :func:`measure` -- points and the sensor.
-- :class:`SamplingAgent` -- one vehicle's map + sampler + level + points + RNG, per step.
-- :class:`TeamContext`, :func:`bind_team` -- what team-aware strategies know of the team.
-- :mod:`nbtrack.sampling.harness` -- the single-vehicle sampler harness (``nbtrack ablate``).
+Layers inside the package (each imports only those below it)::
+
+    escort                       track-escort: inner vehicles escort an outer one
+    track | baselines            the level follower `track`; straddle, lawnmower, follower
+    two_stage                    the paper's two-stage sampler, `random`
+    base                         Sampler protocol, registry, TeamContext, tie-breaking
+    points                       sampling points (reached, processed, expired) and the sensor
+
+Importing this package registers every strategy, so :func:`make_sampler` and :data:`SAMPLERS`
+know them all. The per-step use of a sampler lives in :class:`nbtrack.sim.vehicle.Vehicle`.
 """
 
-from .agent import SamplingAgent
-from .baselines import TeamContext, bind_team
-from .params import SamplingParams
-from .points import PointEvent, PointStatus, SamplingPoint, SamplingPoints, measure
-from .sampler import (
+from . import baselines, escort, track, two_stage  # noqa: F401 -- registers the strategies
+from .base import (
     SAMPLERS,
+    TIE_TOL,
     CandidateScore,
-    Proposal,
-    RandomSampler,
     Sampler,
-    TwoStageSampler,
+    TeamContext,
+    bind_team,
+    impact_estimator,
     make_sampler,
+    new_map,
     random_argmin,
+    register,
     top_k_random_ties,
-    variance_score,
 )
+from .points import PointEvent, PointStatus, SamplingPoint, SamplingPoints, measure
+from .two_stage import Proposal, RandomSampler, TwoStageSampler, variance_score
 
 __all__ = [
-    "SamplingAgent", "SamplingParams", "PointEvent", "PointStatus", "SamplingPoint", "SamplingPoints", "measure",
-    "SAMPLERS", "CandidateScore", "Proposal", "RandomSampler", "Sampler", "TwoStageSampler",
-    "make_sampler", "random_argmin", "top_k_random_ties", "variance_score", "TeamContext", "bind_team",
+    "SAMPLERS", "TIE_TOL", "CandidateScore", "Sampler", "TeamContext", "bind_team", "impact_estimator",
+    "make_sampler", "new_map", "random_argmin", "register", "top_k_random_ties", "PointEvent", "PointStatus",
+    "SamplingPoint", "SamplingPoints", "measure", "Proposal", "RandomSampler", "TwoStageSampler",
+    "variance_score",
 ]

@@ -12,22 +12,14 @@
 All three are stateless between calls: what they need is read from the map (the vehicle's own
 samples), so a checkpointed map restores them exactly.
 
-Team context
-------------
-The lawnmower needs to know its place in the team. Samplers that need it have a ``bind(team)``
-method taking a :class:`TeamContext`; :func:`bind_team` calls it where present and is a no-op for
-every other sampler, so the :class:`Sampler` protocol itself is unchanged. The simulation calls,
-per vehicle ``v`` of ``n``::
-
-    sampler = bind_team(make_sampler(name, params), TeamContext(v, n, grid, duration, d_com, v_max, a_max))
-
-An unbound lawnmower sweeps as a team of one (lane spacing ``2 d_imp``).
+The lawnmower needs to know its place in the team: it takes a
+:class:`~nbtrack.sampling.base.TeamContext` through ``bind`` (:func:`~nbtrack.sampling.base.bind_team`);
+an unbound lawnmower sweeps as a team of one (lane spacing ``2 d_imp``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,8 +27,10 @@ from ..errors import InputError
 from ..grid import Grid
 from ..mapping import CellStats, ProbabilisticMap
 from ..mapping.estimate import cell_index
-from .params import SamplingParams
-from .sampler import Sampler, TwoStageSampler, _level_log10
+from ..config import Sampling
+from ..levels import level_log10
+from .base import Sampler, TeamContext, impact_estimator, register
+from .two_stage import TwoStageSampler
 
 #: Bryan et al.'s straddle weight of the standard deviation (the 95 % two-sided quantile).
 STRADDLE_BETA = 1.96
@@ -45,64 +39,16 @@ STRADDLE_BETA = 1.96
 LANE_DCOM_SHARE = 0.9
 
 
-@dataclass(frozen=True)
-class TeamContext:
-    """What a team-aware strategy knows about the mission besides the map.
-
-    Attributes
-    ----------
-    vehicle:
-        This vehicle's index in the team, 0-based.
-    n_vehicles:
-        Team size.
-    grid:
-        The work area.
-    duration:
-        Mission length T_sim, s (``inf``: unknown).
-    d_com:
-        Largest pair distance the controller keeps, m.
-    v_max, a_max:
-        Speed (m/s) and acceleration (m/s^2) limits, to estimate how far the team gets.
-    levels:
-        Every vehicle's assigned level, kg/m^3, by index (the mission plan; empty: unknown).
-    """
-
-    vehicle: int
-    n_vehicles: int
-    grid: Grid
-    duration: float = math.inf
-    d_com: float = 3000.0
-    v_max: float = 10.0
-    a_max: float = 3.0
-    levels: tuple[float, ...] = ()
-
-    def __post_init__(self) -> None:
-        if not (int(self.n_vehicles) == self.n_vehicles and self.n_vehicles >= 1):
-            raise InputError("team.n_vehicles", self.n_vehicles, "an integer >= 1")
-        if not (int(self.vehicle) == self.vehicle and 0 <= self.vehicle < self.n_vehicles):
-            raise InputError("team.vehicle", self.vehicle, f"an integer in [0, {self.n_vehicles})")
-        for name in ("duration", "d_com", "v_max", "a_max"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"team.{name}", getattr(self, name), "a value > 0")
-
-
-def bind_team(sampler: Sampler, team: TeamContext) -> Sampler:
-    """Give ``sampler`` its team context if it takes one (has ``bind``); returns the sampler."""
-    bind = getattr(sampler, "bind", None)
-    if callable(bind):
-        bind(team)
-    return sampler
-
-
 # --- straddle ----------------------------------------------------------------------------
 def straddle_score(stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
     """Bryan et al.'s straddle ``1.96 sigma - |mu - l|`` per cell, log10 units (unknown cells: inf)."""
     return STRADDLE_BETA * np.sqrt(stats.var) - np.abs(stats.mean - level_log10)
 
 
-def make_straddle(params: SamplingParams, name: str = "straddle") -> TwoStageSampler:
+def make_straddle(params: Sampling, name: str = "straddle") -> TwoStageSampler:
     """The straddle sampler: best straddle score of the action area, on the paper sampler's estimates."""
-    return TwoStageSampler(replace(params, n_c=1), straddle_score, params.estimator, name)
+    return TwoStageSampler(params.model_copy(update={"n_candidates": 1}), straddle_score,
+                           lambda dx: impact_estimator(params, dx), name)
 
 
 # --- helpers on the vehicle's own samples --------------------------------------------------
@@ -141,7 +87,7 @@ def lane_spacing(team: TeamContext, along: float, dwell: float, fallback: float)
     """
     n, g = team.n_vehicles, team.grid
     width, height = g.xmax - g.xmin, g.ymax - g.ymin
-    reach = team.duration * along / leg_time(along, team.v_max, team.a_max, dwell)
+    reach = team.duration * along / leg_time(along, team.control.v_max, team.control.a_max, dwell)
     if not math.isfinite(team.duration):
         s = fallback
     elif reach > height:
@@ -149,7 +95,7 @@ def lane_spacing(team: TeamContext, along: float, dwell: float, fallback: float)
     else:
         s = math.inf
     if n > 1:
-        s = min(s, LANE_DCOM_SHARE * team.d_com / (n - 1))
+        s = min(s, LANE_DCOM_SHARE * team.control.d_com / (n - 1))
     return max(min(s, height), along)
 
 
@@ -204,10 +150,10 @@ class LawnmowerSampler:
         Waypoint and lane spacing, m (default: ``d_act`` and :func:`lane_spacing`).
     """
 
-    def __init__(self, params: SamplingParams = SamplingParams(), team: TeamContext | None = None,
+    def __init__(self, params: Sampling = Sampling(), team: TeamContext | None = None,
                  along: float | None = None, spacing: float | None = None, name: str = "lawnmower"):
         self.params = params
-        self.along = float(along) if along is not None else params.d_act
+        self.along = float(along) if along is not None else params.action_range
         self.spacing = spacing
         self.name = name
         self.team = team
@@ -225,7 +171,7 @@ class LawnmowerSampler:
         """This vehicle's waypoints (k, 2) m, built once."""
         if self._path is None:
             team = self.team or TeamContext(0, 1, map.grid)
-            s = self.spacing or lane_spacing(team, self.along, self.params.n_m, 2 * self.params.d_imp)
+            s = self.spacing or lane_spacing(team, self.along, self.params.dwell, 2 * self.params.impact_range)
             self._path = sweep_path(team, s, self.along)
         return self._path
 
@@ -256,10 +202,10 @@ class BoundaryFollower:
         Turn per step, degrees.
     """
 
-    def __init__(self, params: SamplingParams = SamplingParams(), step: float | None = None,
+    def __init__(self, params: Sampling = Sampling(), step: float | None = None,
                  turn: float = 30.0, name: str = "follower"):
         self.params = params
-        self.step = float(step) if step is not None else params.d_act
+        self.step = float(step) if step is not None else params.action_range
         self.turn = math.radians(turn)
         self.name = name
         if not (math.isfinite(self.step) and self.step > 0):
@@ -269,7 +215,7 @@ class BoundaryFollower:
 
     def propose(self, map: ProbabilisticMap, position, level: float, rng: np.random.Generator) -> tuple[float, float]:
         """Next sampling point (cell centre, m), ``step`` m from the last sample."""
-        lvl = _level_log10(level)
+        lvl = level_log10(level)
         g = map.grid
         xy, z = own_samples(map)
         here = xy[-1] if len(z) else np.asarray(position, dtype=float)[:2]
@@ -292,15 +238,16 @@ class BoundaryFollower:
         return math.atan2(d[1], d[0]) if np.any(d != 0) else 0.0
 
 
-def make_lawnmower(params: SamplingParams) -> LawnmowerSampler:
+def make_lawnmower(params: Sampling) -> LawnmowerSampler:
     """Registry factory: a lawnmower with default spacings, unbound (see :func:`bind_team`)."""
     return LawnmowerSampler(params)
 
 
-def make_follower(params: SamplingParams) -> BoundaryFollower:
+def make_follower(params: Sampling) -> BoundaryFollower:
     """Registry factory: a boundary follower with step ``d_act`` and 30 degree turns."""
     return BoundaryFollower(params)
 
 
-#: The baselines by registry name (merged into :data:`nbtrack.sampling.sampler.SAMPLERS`).
-BASELINES = {"straddle": make_straddle, "lawnmower": make_lawnmower, "follower": make_follower}
+register("straddle", make_straddle)
+register("lawnmower", make_lawnmower)
+register("follower", make_follower)

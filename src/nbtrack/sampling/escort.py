@@ -29,13 +29,12 @@ import math
 
 import numpy as np
 
+from ..config import Sampling
 from ..errors import InputError
+from ..levels import ON_LEVEL_DECADES
 from ..mapping import ProbabilisticMap, Window
-from ..metrics import ON_LEVEL_DECADES
-from .baselines import TeamContext, bind_team
-from .params import SamplingParams
-from .sampler import Sampler, random_argmin
-from .tracking import Spread, make_track
+from .base import Sampler, TeamContext, bind_team, random_argmin, register
+from .track import Spread, make_track
 
 #: Escort once an outer teammate is this share of d_com away.
 DEFAULT_STRETCH = 0.85
@@ -49,7 +48,7 @@ ESCORT_PULL = 2.0
 class Escort:
     """A sampler that escorts outer-level teammates when the team is stretched (see module doc)."""
 
-    def __init__(self, inner: Sampler, params: SamplingParams, stretch: float = DEFAULT_STRETCH,
+    def __init__(self, inner: Sampler, params: Sampling, stretch: float = DEFAULT_STRETCH,
                  min_on_level: int = DEFAULT_MIN_ON_LEVEL, name: str = "track-escort",
                  spread: Spread | None = None):
         if not 0 < stretch <= 1:
@@ -78,14 +77,14 @@ class Escort:
         if team is None or len(team.levels) != team.n_vehicles or len(map) == 0:
             return None
         mate = self._farthest_outer_mate(map, position, level)
-        if mate is None or np.hypot(*(mate - position)) < self.stretch * team.d_com:
+        if mate is None or np.hypot(*(mate - position)) < self.stretch * team.control.d_com:
             return None
         if self._on_level_count(map, level) < self.min_on_level:
             return None
         others = self.spread.mates(map, team, None) if self.spread is not None else np.zeros((0, 2))
         if others.size:
             return self._spread_step(map, position, mate, others, rng)
-        step = (mate - position) / np.hypot(*(mate - position)) * self.params.d_act
+        step = (mate - position) / np.hypot(*(mate - position)) * self.params.action_range
         g = team.grid
         x = float(np.clip(position[0] + step[0], g.xmin + g.dx / 2, g.xmax - g.dx / 2))
         y = float(np.clip(position[1] + step[1], g.ymin + g.dx / 2, g.ymax - g.dx / 2))
@@ -96,7 +95,7 @@ class Escort:
     def _spread_step(self, map: ProbabilisticMap, position: np.ndarray, mate: np.ndarray,
                      others: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
         """The action-area cell best for ``-PULL |c - mate| / d_act`` + the spread penalty of ``others``."""
-        g, d_act = map.grid, self.params.d_act
+        g, d_act = map.grid, self.params.action_range
         w = Window.around(g, float(position[0]), float(position[1]), d_act)
         ys, xs = g.y[w.iy0:w.iy1], g.x[w.ix0:w.ix1]
         score = -ESCORT_PULL * np.hypot(ys[:, None] - mate[1], xs[None, :] - mate[0]) / d_act
@@ -123,14 +122,12 @@ class Escort:
         return int(np.count_nonzero(np.abs(map.column("z") - math.log10(level)) <= ON_LEVEL_DECADES))
 
 
-def make_track_escort(params: SamplingParams, spread: bool = True, name: str = "track-escort") -> Sampler:
+def make_track_escort(params: Sampling, spread: bool = True, name: str = "track-escort") -> Sampler:
     """``track-escort``: the ``track`` sampler with the escort rule (``spread=False``: without
     the repulsion of same-level teammates, ``track-nospread`` inside)."""
     sp = Spread() if spread else None
     return Escort(make_track(params, spread=sp), params, name=name, spread=sp)
 
 
-ESCORT = {
-    "track-escort": make_track_escort,
-    "track-escort-nospread": lambda p: make_track_escort(p, spread=False, name="track-escort-nospread"),
-}
+register("track-escort", make_track_escort)
+register("track-escort-nospread", lambda p: make_track_escort(p, spread=False, name="track-escort-nospread"))

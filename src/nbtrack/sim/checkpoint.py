@@ -1,34 +1,28 @@
 """Checkpoints of a running mission: a documented, pickle-free file written atomically.
 
-Format (version 1)
+This module only serialises, hashes and checks. What is saved is the mission's
+``state_dict()``, composed of each part's own (``Vehicle``, ``ProbabilisticMap``, ``Exchange``,
+the controllers, ``Recorder``), so a new field in a part needs no edit here.
+
+Format (version 2)
     One NPZ file, ``checkpoint.npz`` in the results folder: a zip of ``.npy`` arrays (numeric
     dtypes only; read with ``numpy.load(path, allow_pickle=False)``). The entry ``__meta__`` is a
     ``uint8`` array holding UTF-8 JSON with
 
-    - ``format`` = ``"nbtrack-checkpoint"``, ``version`` = 1, ``nbtrack`` (package version);
+    - ``format`` = ``"nbtrack-checkpoint"``, ``version`` = 2, ``nbtrack`` (package version);
     - ``scenario``: the full scenario as TOML (as ``config.toml``); ``field_sha256``: fingerprint
       of the plume field (grid and values) the run flies in;
-    - ``k`` (steps done), ``wall_s`` (wall time spent so far), ``alive``, ``levels``;
-    - ``rng``: the bit-generator states (``numpy`` ``bit_generator.state`` dicts) of every
-      vehicle's noise and sampler generator and of the fault generator;
-    - ``points``: each vehicle's sampling point and dwell start; ``controllers``: each MPC's plan
-      age; ``samplers``: each sampler's ``state_dict()`` (None for stateless samplers);
-    - ``recorder``: fallback count and log, fault events, communication counts, steps recorded;
-    - ``warnings``; ``arrays``: SHA-256 of every array entry (dtype, shape and bytes).
-
-    Array entries: ``state`` (n, 4) vehicle states; ``exchange_seen`` (n, n) exchange progress;
-    ``map<v>_<column>`` each map's sample columns (id, vehicle, t, x, y, z, iy, ix) in insertion
-    order; ``plan<v>`` (N, 2) a controller's previous plan (absent: none); ``rec_<name>`` the
-    recorder's rows so far (trajectory, per-step pair metrics, solve times, samples (m, 7)).
+    - ``state``: the mission's state dict, every numpy array in it replaced by
+      ``{"__array__": NAME}``, NAME the array entry holding it (its path in the dict, dotted);
+    - ``arrays``: SHA-256 of every array entry (dtype, shape and bytes);
+    - ``meta_sha256``: SHA-256 of the canonical JSON of all of the above, so an edited value
+      (step index, levels, alive flags, wall time, stored scenario, ...) is refused too.
 
 Writing goes to ``checkpoint.npz.tmp`` in the same folder, is flushed to disk, then renamed over
 the old checkpoint (``os.replace``), so a run killed at any moment (SIGKILL included) leaves the
-previous or the new checkpoint, never a torn one. Loading checks the format, version, hashes and
-shapes; anything else is an :class:`~nbtrack.errors.InputError`.
-
-Solver warm starts (HiGHS bases, the fast formulation's relaxations) are not saved: instead every
-controller's solvers are reset at each periodic checkpoint, in the uninterrupted run too, so a
-resumed run is identical to one that was never stopped.
+previous or the new checkpoint, never a torn one. Loading checks the format, version and every
+hash; restoring checks the field's fingerprint and that the state fits the scenario; any problem
+is an :class:`~nbtrack.errors.InputError` naming it.
 """
 
 from __future__ import annotations
@@ -43,12 +37,12 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from ..mapping.map import ROW_DTYPE
 from ..scenario import dumps
 
 FORMAT = "nbtrack-checkpoint"
-VERSION = 1
+VERSION = 2
 FILENAME = "checkpoint.npz"
+_ARRAY = "__array__"
 
 
 def field_fingerprint(fld) -> str:
@@ -65,13 +59,68 @@ def _digest(a: np.ndarray) -> str:
     return h.hexdigest()
 
 
-# --- the file -------------------------------------------------------------------------
-def save(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> int:
-    """Write a checkpoint atomically (temp file, fsync, rename); returns its size in bytes."""
+def _canonical(meta: dict) -> bytes:
+    return json.dumps(meta, sort_keys=True, separators=(",", ":"), default=_plain).encode("utf-8")
+
+
+def _plain(obj):
+    """JSON for numpy scalars; anything else that is not JSON is a bug in a state_dict."""
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    raise TypeError(f"a state_dict holds {type(obj).__name__}, which a checkpoint cannot store")
+
+
+# --- nested state <-> JSON + arrays -----------------------------------------------------------
+def flatten(state, arrays: dict[str, np.ndarray], path: str = "state"):
+    """``state`` with every array moved into ``arrays`` (by dotted path) and replaced by a reference."""
+    if isinstance(state, np.ndarray):
+        arrays[path] = state
+        return {_ARRAY: path}
+    if isinstance(state, dict):
+        return {str(k): flatten(v, arrays, f"{path}.{k}") for k, v in state.items()}
+    if isinstance(state, (list, tuple)):
+        return [flatten(v, arrays, f"{path}.{i}") for i, v in enumerate(state)]
+    return state
+
+
+def unflatten(tree, arrays: dict[str, np.ndarray]):
+    """The inverse of :func:`flatten`."""
+    if isinstance(tree, dict):
+        if set(tree) == {_ARRAY}:
+            return arrays[tree[_ARRAY]]
+        return {k: unflatten(v, arrays) for k, v in tree.items()}
+    if isinstance(tree, list):
+        return [unflatten(v, arrays) for v in tree]
+    return tree
+
+
+# --- the file -------------------------------------------------------------------------------------
+def capture(mission) -> tuple[dict, dict[str, np.ndarray]]:
+    """The metadata (without hashes) and the array entries of ``mission``'s checkpoint."""
+    arrays: dict[str, np.ndarray] = {}
+    tree = flatten(mission.state_dict(), arrays)
+    meta = {"format": FORMAT, "version": VERSION, "nbtrack": __version__, "scenario": dumps(mission.scenario),
+            "field_sha256": mission.field_sha256, "state": tree}
+    return meta, {k: np.asarray(v) for k, v in arrays.items()}
+
+
+def save(path: Path, mission) -> int:
+    """Write ``mission``'s checkpoint atomically (temp file, fsync, rename); returns its size in bytes."""
+    meta, arrays = capture(mission)
+    return write(path, meta, arrays)
+
+
+def write(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> int:
+    """Hash ``meta`` and ``arrays`` and write them atomically to ``path``; returns the size in bytes."""
     path = Path(path)
-    arrays = {k: np.asarray(v) for k, v in arrays.items()}
-    meta = {**meta, "format": FORMAT, "version": VERSION, "arrays": {k: _digest(v) for k, v in arrays.items()}}
-    blob = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
+    meta = {k: v for k, v in meta.items() if k not in ("arrays", "meta_sha256")}
+    meta["arrays"] = {k: _digest(v) for k, v in arrays.items()}
+    meta["meta_sha256"] = hashlib.sha256(_canonical(meta)).hexdigest()
+    blob = np.frombuffer(_canonical(meta), dtype=np.uint8)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as fh:
         np.savez(fh, __meta__=blob, **arrays)
@@ -81,8 +130,8 @@ def save(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> int:
     return path.stat().st_size
 
 
-def load(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
-    """Read and check a checkpoint: (meta, arrays). A bad file raises InputError naming it."""
+def load(path: Path) -> tuple[dict, dict]:
+    """Read and check a checkpoint: (meta, the mission's state dict). A bad file raises InputError naming it."""
     path = Path(path)
     src = str(path)
     if not path.is_file():
@@ -98,97 +147,32 @@ def load(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         raise InputError("checkpoint format", meta.get("format") if isinstance(meta, dict) else None,
                          f"{FORMAT!r} (this is not an nbtrack checkpoint)", src)
     if meta.get("version") != VERSION:
-        raise InputError("checkpoint version", meta.get("version"), f"{VERSION}", src)
+        raise InputError("checkpoint version", meta.get("version"), f"{VERSION} (written by this nbtrack)", src)
+    stated = meta.pop("meta_sha256", None)
+    if stated != hashlib.sha256(_canonical(meta)).hexdigest():
+        raise InputError("checkpoint metadata", "hash mismatch",
+                         "an unmodified checkpoint (its step index, levels, alive flags, wall time, scenario, ... "
+                         "are covered by meta_sha256)", src)
     digests = meta.get("arrays")
     if not isinstance(digests, dict) or set(digests) != set(data):
         raise InputError("checkpoint arrays", sorted(data), "the arrays its metadata lists", src)
     for name, arr in data.items():
         if _digest(arr) != digests[name]:
             raise InputError(f"checkpoint array {name}", "hash mismatch", "an unmodified checkpoint", src)
-    return meta, data
+    if not isinstance(meta.get("scenario"), str) or not isinstance(meta.get("state"), dict):
+        raise InputError("checkpoint", src, "a checkpoint with a scenario and a state")
+    return meta, unflatten(meta["state"], data)
 
 
-# --- a mission's state ------------------------------------------------------------------
-def capture(mission) -> tuple[dict, dict[str, np.ndarray]]:
-    """Everything :func:`restore` needs to continue ``mission`` (a :class:`~nbtrack.sim.Mission`)."""
-    m = mission
-    ctrl = [m.mpc.controller(v).state_dict() for v in range(m.n)]
-    meta = {
-        "nbtrack": __version__, "scenario": dumps(m.scenario), "field_sha256": m.field_sha256,
-        "k": int(m.k), "wall_s": float(m.wall_s), "alive": m.alive.tolist(), "levels": m.levels.tolist(),
-        "rng": {"noise": [g.bit_generator.state for g in m.noise_rng],
-                "sampler": [g.bit_generator.state for g in m.sampler_rng],
-                "faults": m.fault_rng.bit_generator.state},
-        "points": [p.state_dict() for p in m.points],
-        "controllers": [{"age": c["age"]} for c in ctrl],
-        "samplers": [s.state_dict() if hasattr(s, "state_dict") else None for s in m.samplers],
-        "recorder": m.record.state_meta(), "warnings": list(m.warnings),
-    }
-    arrays = {"state": m.state.copy(), "exchange_seen": m.exchange.seen}
-    for v, c in enumerate(ctrl):
-        if c["plan"] is not None:
-            arrays[f"plan{v}"] = c["plan"]
-    for v, mp in enumerate(m.maps):
-        rows = mp.export_rows()
-        arrays.update({f"map{v}_{name}": rows[name] for name in ROW_DTYPE.names})
-    arrays.update({f"rec_{k}": a for k, a in m.record.state_arrays().items()})
-    return meta, arrays
-
-
-def restore(mission, meta: dict, arrays: dict[str, np.ndarray], source: str | None = None) -> None:
+def restore(mission, meta: dict, state: dict, source: str | None = None) -> None:
     """Put ``mission`` (freshly built from the checkpoint's scenario and field) into the saved state."""
     if meta.get("field_sha256") != mission.field_sha256:
         raise InputError("plume", mission.scenario.plume, "the field this checkpoint was written with "
                          "(same grid and values; pass it with --plume)", source)
     try:
-        _restore(mission, meta, arrays)
+        mission.load_state(state)
+    except InputError:
+        raise
     except (KeyError, IndexError, ValueError, TypeError, AttributeError) as exc:
-        if isinstance(exc, InputError):
-            raise
         raise InputError("checkpoint", source, f"a complete checkpoint of this scenario "
                                                f"({type(exc).__name__}: {exc})") from None
-
-
-def _restore(m, meta: dict, arrays: dict[str, np.ndarray]) -> None:
-    n = m.n
-    state = np.asarray(arrays["state"], dtype=float)
-    if state.shape != (n, 4) or len(meta["alive"]) != n or len(meta["levels"]) != n:
-        raise ValueError(f"state for {n} vehicles expected")
-    m.k, m.wall_s = int(meta["k"]), float(meta["wall_s"])
-    m.state = state.copy()
-    m.alive = np.array(meta["alive"], dtype=bool)
-    m.levels = np.array(meta["levels"], dtype=float)
-    for g, st in zip(m.noise_rng, meta["rng"]["noise"], strict=True):
-        g.bit_generator.state = st
-    for g, st in zip(m.sampler_rng, meta["rng"]["sampler"], strict=True):
-        g.bit_generator.state = st
-    m.fault_rng.bit_generator.state = meta["rng"]["faults"]
-    for p, st in zip(m.points, meta["points"], strict=True):
-        p.load_state(st)
-    for v, c in enumerate(meta["controllers"]):
-        plan = arrays.get(f"plan{v}")
-        m.mpc.controller(v).load_state({"plan": plan, "age": c["age"]})
-    for s, st in zip(m.samplers, meta["samplers"], strict=True):
-        if st is not None:
-            s.load_state(st)
-    for v, mp in enumerate(m.maps):
-        _restore_map(mp, v, arrays)
-    m.exchange.load_seen(arrays["exchange_seen"])
-    rec_arrays = {k[4:]: a for k, a in arrays.items() if k.startswith("rec_")}
-    m.record.load_state(rec_arrays, meta["recorder"])
-    m.warnings = list(meta["warnings"])
-
-
-def _restore_map(mp, v: int, arrays: dict[str, np.ndarray]) -> None:
-    """Re-insert map ``v``'s saved rows in their order, after checking they fit its grid."""
-    cols = {name: arrays[f"map{v}_{name}"] for name in ROW_DTYPE.names}
-    k = len(cols["id"])
-    rows = np.empty(k, dtype=ROW_DTYPE)
-    for name, col in cols.items():
-        rows[name] = col
-    g = mp.grid
-    if k and ((rows["iy"] < 0).any() or (rows["iy"] >= g.ny).any() or (rows["ix"] < 0).any()
-              or (rows["ix"] >= g.nx).any() or not np.isfinite(rows["z"]).all()):
-        raise ValueError(f"map {v} has samples off its grid or non-finite values")
-    if len(mp) != 0 or mp.import_rows(rows) != k:
-        raise ValueError(f"map {v}: duplicate sample ids")

@@ -36,6 +36,13 @@ import numpy as np
 from ..scenario import Faults, VehicleLoss
 
 
+def generator(seed: int, n_vehicles: int) -> np.random.Generator:
+    """The fault generator of a run: ``SeedSequence(seed)``'s child ``2 n`` (spawned after the
+    vehicles' noise and sampler generators, :func:`nbtrack.sim.vehicle.generators`), so a run
+    without faults draws exactly what it drew before faults existed."""
+    return np.random.default_rng(np.random.SeedSequence(seed).spawn(2 * n_vehicles + 1)[-1])
+
+
 def due_losses(faults: Faults, alive: np.ndarray, t: float) -> list[VehicleLoss]:
     """The losses (in scenario order) of vehicles still alive whose time ``at`` s has come by ``t`` s."""
     return [loss for loss in faults.vehicle_loss if alive[loss.vehicle] and loss.at <= t + 1e-9]

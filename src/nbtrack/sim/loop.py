@@ -32,18 +32,19 @@ import numpy as np
 from tqdm import tqdm
 
 from .. import metrics
-from ..control import DistributedMPC, MPCParams, double_integrator_step
-from ..control.params import between_steps_d_col
+from ..control import DistributedMPC, MPCParams
+from ..config import between_steps_d_col
 from ..errors import InputError
+from ..levels import ON_LEVEL_DECADES
 from ..mapping import Exchange
 from ..mapping.sharing import components
 from ..plume import Field, default_plume, read_field
-from ..sampling import PointStatus, SamplingParams, SamplingPoints, make_sampler, measure
-from ..sampling.baselines import TeamContext, bind_team
+from ..sampling import TeamContext, bind_team, make_sampler, new_map
 from ..scenario import Scenario, from_toml, paper_scenario
 from . import checkpoint, faults
 from .recorder import Recorder, write_faults
 from .results import Result, evaluate, write_folder
+from .vehicle import MPCPilot, TeamStep, Vehicle, generators, team_step
 
 
 #: Distances within this of a limit count as meeting it, m (the solver's feasibility tolerance
@@ -93,20 +94,19 @@ def mpc_params(scn: Scenario, fld: Field) -> MPCParams:
     )
 
 
-def sampling_params(scn: Scenario) -> SamplingParams:
-    """The sampler's parameters from the scenario."""
-    s = scn.sampling
-    return SamplingParams(
-        d_act=s.action_range, d_imp=s.impact_range, n_c=s.n_candidates, t_life=s.lifetime,
-        r_i=s.correlation, sigma2=s.noise_variance, n_m=s.dwell, floor=s.floor,
-    )
-
-
 def team_context(scn: Scenario, fld: Field, vehicle: int) -> TeamContext:
-    """What a team-aware sampler (the lawnmower) is told: its index, team size, area, T_sim, limits."""
-    c = scn.control
-    return TeamContext(vehicle, len(scn.vehicles), fld.grid, scn.duration, c.d_com, c.v_max, c.a_max,
+    """What a team-aware sampler is told: its index, team size, area, T_sim, the control section, levels."""
+    return TeamContext(vehicle, len(scn.vehicles), fld.grid, scn.duration, scn.control,
                        tuple(v.level for v in scn.vehicles))
+
+
+def build_vehicles(scn: Scenario, fld: Field) -> list[Vehicle]:
+    """The scenario's team at its starts: samplers bound to the team, empty maps, seeded generators."""
+    rngs = generators(scn.seed, len(scn.vehicles))
+    return [Vehicle(i, v.start, v.level,
+                    bind_team(make_sampler(v.strategy or scn.sampling.strategy, scn.sampling), team_context(scn, fld, i)),
+                    new_map(scn.sampling, fld.grid, i), scn.sampling, rngs[i])
+            for i, v in enumerate(scn.vehicles)]
 
 
 class Mission:
@@ -118,23 +118,10 @@ class Mission:
         self.warnings = check_fits(scn, fld)
         n = len(scn.vehicles)
         self.dt = scn.control.sample_time
-        self.state = np.zeros((n, 4))
-        self.state[:, :2] = [v.start for v in scn.vehicles]
-        self.levels = np.array([v.level for v in scn.vehicles])
-        self.alive = np.ones(n, dtype=bool)
-        root = np.random.SeedSequence(scn.seed)
-        seeds = root.spawn(2 * n)
-        self.noise_rng = [np.random.default_rng(s) for s in seeds[:n]]
-        self.sampler_rng = [np.random.default_rng(s) for s in seeds[n:]]
-        self.fault_rng = np.random.default_rng(root.spawn(1)[0])  # after the others: they stay as they were
-        sp = sampling_params(scn)
-        self.sampling = sp
-        self.maps = [sp.new_map(fld.grid, v) for v in range(n)]
-        self.exchange = Exchange(self.maps)
-        self.samplers = [bind_team(make_sampler(v.strategy or scn.sampling.strategy, sp), team_context(scn, fld, i))
-                         for i, v in enumerate(scn.vehicles)]
-        self.points = [SamplingPoints(fld.grid, sp.t_life, sp.n_m) for _ in range(n)]
-        self.mpc = DistributedMPC(mpc_params(scn, fld))
+        self.vehicles = build_vehicles(scn, fld)
+        self.fault_rng = faults.generator(scn.seed, n)
+        self.exchange = Exchange([v.map for v in self.vehicles])
+        self.pilot = MPCPilot(DistributedMPC(mpc_params(scn, fld)), self.dt, n)
         self.record = Recorder(n, scn.steps)
         self.k = 0
         self.wall_s = 0.0  # wall time spent stepping, s (summed over resumed segments)
@@ -142,12 +129,27 @@ class Mission:
 
     @property
     def n(self) -> int:
-        return self.state.shape[0]
+        return len(self.vehicles)
 
     @property
     def t(self) -> float:
         """Simulated time at the start of the next step, s."""
         return self.k * self.dt
+
+    @property
+    def state(self) -> np.ndarray:
+        """Every vehicle's ``(x, y, vx, vy)``, (n, 4) (a copy)."""
+        return np.array([v.state for v in self.vehicles])
+
+    @property
+    def alive(self) -> np.ndarray:
+        """Which vehicles are not lost, (n,)."""
+        return np.array([v.alive for v in self.vehicles], dtype=bool)
+
+    @property
+    def levels(self) -> np.ndarray:
+        """Every vehicle's assigned level now, kg/m^3, (n,)."""
+        return np.array([v.level for v in self.vehicles])
 
     @property
     def field_sha256(self) -> str:
@@ -156,125 +158,65 @@ class Mission:
             self._field_sha256 = checkpoint.field_fingerprint(self.field)
         return self._field_sha256
 
-    @property
-    def live(self) -> list[int]:
-        """Indices of the vehicles not lost."""
-        return np.flatnonzero(self.alive).tolist()
+    # --- one step ---------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance the mission by one sample time (the vehicle step of :func:`~nbtrack.sim.vehicle.team_step`)."""
+        rec, k = self.record, self.k
+        self._lose_vehicles()
+        rec.reserve(k + 1)
+        self._record(k, team_step(self.vehicles, self.field, self.t, self.pilot, self._share))
+        self.k += 1
+        rec.done = self.k
 
-    # --- faults -----------------------------------------------------------------------------
     def _lose_vehicles(self) -> None:
         """Take out the vehicles whose loss time has come (see :mod:`nbtrack.sim.faults`)."""
         for loss in faults.due_losses(self.scenario.faults, self.alive, self.t):
-            v = loss.vehicle
-            self.alive[v] = False
-            self.state[v, 2:] = 0.0
-            self.points[v].point = None
-            event = {"t": self.t, "event": "vehicle_lost", "vehicle": v, "position": self.state[v, :2].tolist(),
-                     "level": float(self.levels[v]), "reassigned_to": None}
+            lost = self.vehicles[loss.vehicle]
+            lost.lose()
+            event = {"t": self.t, "event": "vehicle_lost", "vehicle": lost.index,
+                     "position": lost.state[:2].tolist(), "level": lost.level, "reassigned_to": None}
             if loss.reassign:
-                taker = faults.pick_taker(v, self.state[:, :2], self.alive, self.levels)
+                taker = faults.pick_taker(lost.index, self.state[:, :2], self.alive, self.levels)
                 if taker is not None:
-                    event["reassigned_to"], event["taker_previous_level"] = taker, float(self.levels[taker])
-                    self.levels[taker] = self.levels[v]
-                    self.points[taker].point = None  # a new point for the new level in phase 3
+                    mate = self.vehicles[taker]
+                    event["reassigned_to"], event["taker_previous_level"] = taker, mate.level
+                    mate.level = lost.level
+                    mate.points.point = None  # a new point for the new level in this step's planning
             self.record.events.append(event)
-
-    # --- the four phases of a step --------------------------------------------------------
-    def _measure(self) -> None:
-        """Phase 1: dwell, and measure where a sampling point has been processed."""
-        for v in self.live:
-            x, y = self.state[v, :2]
-            event = self.points[v].update(float(x), float(y), self.t)
-            if event.status is PointStatus.PROCESSED:
-                self._take_sample(v, event.point.x, event.point.y)
-
-    def _take_sample(self, v: int, x: float, y: float) -> None:
-        """Vehicle ``v`` measures the cell centred at ``(x, y)`` m and records it in its own map."""
-        sp = self.sampling
-        z = measure(self.field, x, y, sp.sigma2, sp.floor, self.noise_rng[v])
-        self.maps[v].record(self.t, x, y, z)
-        true = float(self.field.at(x, y))
-        self.record.samples.append((self.t, v, x, y, 10.0**z, true, float(self.levels[v])))
 
     def _share(self, positions: np.ndarray) -> None:
         """Phase 2: exchange samples within each connected component of the (delivered) range graph."""
         scn = self.scenario
-        if self.alive.all() and not scn.faults.comm:
+        alive = self.alive
+        if alive.all() and not scn.faults.comm:
             self.exchange.share(positions, scn.comm_range)
             return
-        adj = faults.delivered_links(scn.faults, positions, self.alive, scn.comm_range, self.t, self.fault_rng,
+        adj = faults.delivered_links(scn.faults, positions, alive, scn.comm_range, self.t, self.fault_rng,
                                      self.record.comm)
         self.exchange.share_components(components(adj))
 
-    def _plan_points(self) -> None:
-        """Phase 3: a new sampling point where none is pending (processed or expired)."""
-        for v in self.live:
-            points = self.points[v]
-            if points.point is None:
-                x, y = self.samplers[v].propose(self.maps[v], self.state[v, :2], float(self.levels[v]),
-                                                self.sampler_rng[v])
-                points.assign(x, y, self.t)
-
-    def _control(self) -> tuple[np.ndarray, np.ndarray]:
-        """Phase 4: every vehicle's own first input from its own MILP (m/s^2, shape (n, 2)).
-
-        A lost vehicle gets no input and is in no subsystem (its position is hidden at infinity).
-        """
-        targets = np.array([[p.point.x, p.point.y] if p.point is not None else [np.nan, np.nan]
-                            for p in self.points]).reshape(-1, 2)
-        if self.alive.all():
-            inputs, infos = self.mpc.step(self.state, targets)
-            pairs = list(enumerate(infos))
-        else:
-            seen = self.state.copy()
-            seen[~self.alive, :2] = np.inf
-            inputs, pairs = np.zeros((self.n, 2)), []
-            for v in self.live:
-                inputs[v], info = self.mpc.control(v, seen, targets)
-                pairs.append((v, info))
-        for v, info in pairs:
-            self.record.solve_seconds.append(info.solve_time_s)
+    def _record(self, k: int, step: TeamStep) -> None:
+        """Step ``k``'s samples, solves, trajectory rows and pair metrics."""
+        rec, t, alive = self.record, self.t, self.alive
+        rec.record_samples((t, v, p.x, p.y, 10.0**z, float(self.field.at(p.x, p.y)), self.vehicles[v].level)
+                           for v, p, z in step.samples)
+        for v, info in step.flight.solves:
+            rec.solve_seconds.append(info.solve_time_s)
             if info.fallback:
-                self.record.fallbacks += 1
-                self.record.fallback_log.append({"t": self.t, "vehicle": v, "reason": info.fallback_reason,
-                                                 "state": self.state.tolist(), "targets": targets.tolist()})
-        return inputs, targets
-
-    def step(self) -> None:
-        """Advance the mission by one sample time."""
-        rec, k = self.record, self.k
-        self._lose_vehicles()
-        rec.reserve(k + 1)
-        positions = self.state[:, :2].copy()
-        self._measure()
-        self._share(positions)
-        self._plan_points()
-        inputs, targets = self._control()
-        rec.trajectory[k] = np.column_stack([self.state, inputs, targets])
-        rec.trajectory[k, ~self.alive] = np.nan
-        self._record_team(k, positions, inputs)
-        moved = double_integrator_step(self.state, inputs, self.dt)
-        moved[~self.alive] = self.state[~self.alive]
-        self.state = moved
-        self.k += 1
-        rec.done = self.k
-
-    def _record_team(self, k: int, positions: np.ndarray, inputs: np.ndarray) -> None:
-        """Pair metrics of step ``k`` over the vehicles not lost."""
-        rec, live = self.record, self.alive
-        p = positions[live]
+                rec.fallbacks += 1
+                rec.fallback_log.append({"t": t, "vehicle": v, "reason": info.fallback_reason,
+                                         "state": step.states.tolist(), "targets": step.targets.tolist()})
+        inputs = step.flight.inputs
+        rec.trajectory[k] = np.column_stack([step.states, inputs, step.targets])
+        rec.trajectory[k, ~alive] = np.nan
+        p = step.states[alive, :2]
         d = metrics.pair_distances(p)[np.triu_indices(p.shape[0], k=1)]
         rec.max_pair[k] = d.max() if d.size else 0.0
         rec.min_pair[k] = d.min() if d.size else np.inf
         rec.within_dcom[k] = bool(np.all(d <= self.scenario.control.d_com + DISTANCE_TOL_M))
         rec.connected[k] = metrics.is_connected(p, self.scenario.comm_range)
         rec.min_pair_between_steps[k] = metrics.min_distance_between_steps(
-            p, self.state[live, 2:], inputs[live], self.dt)
-
-    def reset_solvers(self) -> None:
-        """Drop every controller's solver warm starts (done at each periodic checkpoint)."""
-        for v in range(self.n):
-            self.mpc.controller(v).reset_solvers()
+            p, step.states[alive, 2:], inputs[alive], self.dt)
 
     def on_level_now(self) -> float:
         """Share of all samples so far that lie on their vehicle's level (for the progress bar)."""
@@ -283,7 +225,32 @@ class Mission:
             return float("nan")
         true = np.log10(np.array([r[5] for r in rows]))
         lv = np.log10(np.array([r[6] for r in rows]))
-        return float(np.mean(np.abs(true - lv) <= metrics.ON_LEVEL_DECADES))
+        return float(np.mean(np.abs(true - lv) <= ON_LEVEL_DECADES))
+
+    # --- checkpoints ---------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Everything a step changes, composed of the parts' own ``state_dict()`` (checkpoints)."""
+        return {"k": int(self.k), "wall_s": float(self.wall_s), "warnings": list(self.warnings),
+                "vehicles": [v.state_dict() for v in self.vehicles], "exchange": self.exchange.state_dict(),
+                "pilot": self.pilot.state_dict(), "fault_rng": self.fault_rng.bit_generator.state,
+                "record": self.record.state_dict()}
+
+    def load_state(self, d: dict) -> None:
+        """Restore what :meth:`state_dict` returned into a mission freshly built from the same scenario."""
+        if len(d["vehicles"]) != self.n:
+            raise ValueError(f"{self.n} vehicles expected, the state has {len(d['vehicles'])}")
+        k = int(d["k"])
+        if not 0 <= k <= self.scenario.steps:
+            raise ValueError(f"step index {k} outside 0..{self.scenario.steps}")
+        for v, vd in zip(self.vehicles, d["vehicles"]):
+            v.load_state(vd)
+        self.exchange.load_state(d["exchange"])
+        self.pilot.load_state(d["pilot"])
+        self.fault_rng.bit_generator.state = d["fault_rng"]
+        self.record.load_state(d["record"])
+        if int(d["record"]["done"]) != k:
+            raise ValueError(f"step index {k} but {d['record']['done']} steps recorded")
+        self.k, self.wall_s, self.warnings = k, float(d["wall_s"]), list(d["warnings"])
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -334,11 +301,11 @@ def resume(folder: str | Path, field: Field | None = None, *, progress: bool | N
     """
     folder = Path(folder)
     path = folder / checkpoint.FILENAME
-    meta, arrays = checkpoint.load(path)
-    scn = from_toml(str(meta.get("scenario", "")), source=f"{path} (scenario)")
+    meta, state = checkpoint.load(path)
+    scn = from_toml(meta["scenario"], source=f"{path} (scenario)")
     fld = field if field is not None else load_field(scn)
     mission = Mission(scn, fld)
-    checkpoint.restore(mission, meta, arrays, str(path))
+    checkpoint.restore(mission, meta, state, str(path))
     return _fly(mission, folder, progress, steps)
 
 
@@ -356,11 +323,9 @@ def _fly(mission: Mission, out: str | Path | None, progress: bool | None, steps:
         while mission.k < total and not stop.is_set():
             mission.step()
             k = mission.k
-            if every is not None and k % every == 0:
-                mission.reset_solvers()
-                if out is not None:
-                    _save(mission, out, start)
-                    saved_at = k
+            if every is not None and k % every == 0 and out is not None:
+                _save(mission, out, start)
+                saved_at = k
             if show and (k % 300 == 0 or k == total):
                 bar.set_postfix_str(f"t={mission.t / 3600:.2f} h samples={len(mission.record.samples)} "
                                     f"on-level={mission.on_level_now():.2f}", refresh=False)
@@ -381,7 +346,7 @@ def _save(mission: Mission, out: Path, start: float) -> None:
     wall = mission.wall_s
     mission.wall_s = wall + time.perf_counter() - start
     try:
-        checkpoint.save(out / checkpoint.FILENAME, *checkpoint.capture(mission))
+        checkpoint.save(out / checkpoint.FILENAME, mission)
     finally:
         mission.wall_s = wall
 

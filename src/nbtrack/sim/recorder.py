@@ -93,33 +93,36 @@ class Recorder:
         i = SAMPLE_COLUMNS.index(column)
         return np.array([row[i] for row in self.samples], dtype=float)
 
+    def record_samples(self, rows) -> None:
+        """Append sample rows ``(time_s, vehicle, x_m, y_m, measured, true, level)``."""
+        self.samples.extend(rows)
+
     # --- checkpoints ---------------------------------------------------------------------
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        """The recorded rows ``[:done]`` as arrays (for a checkpoint)."""
+    def state_dict(self) -> dict:
+        """The rows recorded so far (arrays) and the counts and logs (checkpoints)."""
         k = self.done
-        out = {"trajectory": self.trajectory[:k].copy(),
+        out = {"done": int(k), "fallbacks": int(self.fallbacks), "fallback_log": list(self.fallback_log),
+               "events": list(self.events), "comm": dict(self.comm),
+               "trajectory": self.trajectory[:k].copy(),
                "solve_seconds": np.asarray(self.solve_seconds, dtype=float),
                "samples": np.asarray(self.samples, dtype=float).reshape(-1, len(SAMPLE_COLUMNS))}
         out.update({name: getattr(self, name)[:k].copy() for name in STEP_ARRAYS})
         return out
 
-    def state_meta(self) -> dict:
-        """The recorder's non-array state as JSON-able values (for a checkpoint)."""
-        return {"done": int(self.done), "fallbacks": int(self.fallbacks), "fallback_log": self.fallback_log,
-                "events": self.events, "comm": dict(self.comm)}
-
-    def load_state(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
-        """Restore what :meth:`state_arrays` and :meth:`state_meta` returned."""
-        k = int(meta["done"])
+    def load_state(self, d: dict) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        k = int(d["done"])
+        if not 0 <= k <= self.steps:
+            raise ValueError(f"recorder: {k} steps done, expected 0..{self.steps}")
         self.reserve(k)
-        self.trajectory[:k] = arrays["trajectory"]
+        self.trajectory[:k] = d["trajectory"]
         for name in STEP_ARRAYS:
-            getattr(self, name)[:k] = arrays[name]
-        self.solve_seconds = [float(x) for x in arrays["solve_seconds"]]
-        self.samples = [(float(r[0]), int(r[1]), *map(float, r[2:])) for r in arrays["samples"]]
-        self.done, self.fallbacks = k, int(meta["fallbacks"])
-        self.fallback_log, self.events = list(meta["fallback_log"]), list(meta["events"])
-        self.comm = {key: int(v) for key, v in meta["comm"].items()}
+            getattr(self, name)[:k] = d[name]
+        self.solve_seconds = [float(x) for x in d["solve_seconds"]]
+        self.samples = [(float(r[0]), int(r[1]), *map(float, r[2:])) for r in d["samples"]]
+        self.done, self.fallbacks = k, int(d["fallbacks"])
+        self.fallback_log, self.events = list(d["fallback_log"]), list(d["events"])
+        self.comm = {key: int(v) for key, v in d["comm"].items()}
 
 
 def write_trajectories(path: Path, rec: Recorder, dt: float) -> None:

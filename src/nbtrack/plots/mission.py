@@ -14,7 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .grid import Grid  # noqa: E402
+from ..grid import Grid  # noqa: E402
+from ..metrics import reconstruct  # noqa: E402
 
 VEHICLE_COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
 LEVEL_STYLES = ("-", "--", ":", "-.")
@@ -128,8 +129,6 @@ def animate(path: Path, grid: Grid, true_log10, floor_log10, levels, traj_time_s
     each frame is computed on a grid coarsened to at most 250 x 250 cells.
     """
     from matplotlib.animation import PillowWriter
-
-    from .metrics import reconstruct
 
     step = max(1, int(np.ceil(max(grid.nx, grid.ny) / 250)))
     coarse = Grid(grid.x0, grid.y0, grid.dx * step, grid.nx // step, grid.ny // step)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .field import Field
+from ..plume import Field
 
 
 def _level_label(level: float) -> str:

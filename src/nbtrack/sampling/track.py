@@ -68,7 +68,7 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   The repulsion turns the follower back; vehicles that meet reverse, so the team shuttles
   between meeting points like beads on a ring and every stretch keeps being visited.
 
-Strategies (registered in :data:`nbtrack.sampling.SAMPLERS` from :data:`TRACKING`): see there.
+Strategies (registered in :data:`nbtrack.sampling.SAMPLERS`): see the end of this module.
 """
 
 from __future__ import annotations
@@ -78,13 +78,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import Sampling
 from ..errors import InputError
+from ..levels import ON_LEVEL_DECADES
 from ..mapping import CellStats, ProbabilisticMap, Window
 from ..mapping.gradient import LocalLinearEstimator
-from ..metrics import ON_LEVEL_DECADES
-from .baselines import TeamContext
-from .params import SamplingParams
-from .sampler import Sampler, TwoStageSampler
+from .base import Sampler, TeamContext, register
+from .two_stage import TwoStageSampler, variance_score
 
 #: Closeness width w of the crossing score, m.
 DEFAULT_WIDTH_M = 20.0
@@ -268,7 +268,7 @@ class TrackingSampler(TwoStageSampler):
     bound (:meth:`bind`; a sampler that knows no team behaves as without it).
     """
 
-    def __init__(self, params: SamplingParams, score, estimator, name: str, search: bool = True,
+    def __init__(self, params: Sampling, score, estimator, name: str, search: bool = True,
                  spread: Spread | None = None):
         super().__init__(params, score, estimator, name)
         self.search = search
@@ -300,7 +300,7 @@ class TrackingSampler(TwoStageSampler):
         cy, cx = (g.ymin + g.ymax) / 2, (g.xmin + g.xmax) / 2
         ys, xs = g.y[w.iy0:w.iy1], g.x[w.ix0:w.ix1]
         dist = np.hypot(ys[:, None] - cy, xs[None, :] - cx)
-        score = np.log(kalman_gain(stats.precision, map.sigma2)) - dist / self.params.d_act
+        score = np.log(kalman_gain(stats.precision, map.sigma2)) - dist / self.params.action_range
         return score.ravel()
 
 
@@ -318,31 +318,29 @@ def _estimator(tau_s: float = math.inf, length_m: float = TRACK_LENGTH_M, **kw):
     return lambda dx: LocalLinearEstimator(dx, length_m=length_m, tau_s=tau_s, **kw)
 
 
-def make_linear(params: SamplingParams) -> Sampler:
+def make_linear(params: Sampling) -> Sampler:
     """``linear``: the paper's variance-first stage 1 on local-linear estimates (first prototype)."""
-    from .sampler import variance_score
-
     return TwoStageSampler(params, variance_score, _estimator(), "linear")
 
 
-def make_linear_straddle(params: SamplingParams) -> Sampler:
+def make_linear_straddle(params: Sampling) -> Sampler:
     """``linear-straddle``: ``3 sigma - |mu - l|`` (own cell excluded) on local-linear estimates (second prototype)."""
     return TwoStageSampler(params, StraddleScore(), _estimator(), "linear-straddle")
 
 
-def make_track(params: SamplingParams, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
+def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
                approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
     (``inf``: never)."""
-    score = CrossingScore(params.sigma2, width_m, recency=recency, approach_decades=approach_decades,
+    score = CrossingScore(params.noise_variance, width_m, recency=recency, approach_decades=approach_decades,
                           cell_resolution=cell_resolution)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
     return TrackingSampler(params, score, estimator, name, spread=spread)
 
 
-#: The tracking strategies by registry name (merged into ``SAMPLERS``):
+#: The tracking strategies, registered by name:
 #:
 #: - ``linear``: local-linear estimate, paper stage 1 (variance) -- estimates with direction only;
 #: - ``linear-straddle``: + the second prototype's straddle stage 1;
@@ -353,7 +351,7 @@ def make_track(params: SamplingParams, tau_s: float = DEFAULT_TAU_S, width_m: fl
 #:   the level; teammates on the same level repel (:class:`Spread`);
 #: - ``track-noapproach``: ``track`` without the approach mode;
 #: - ``track-nospread``: ``track`` without the repulsion (what sharing alone does).
-TRACKING = {
+for _name, _factory in {
     "linear": make_linear,
     "linear-straddle": make_linear_straddle,
     "track-noage": lambda p: make_track(p, math.inf, recency=False, name="track-noage"),
@@ -361,4 +359,5 @@ TRACKING = {
     "track": make_track,
     "track-nospread": lambda p: make_track(p, name="track-nospread", spread=None),
     "track-noapproach": lambda p: make_track(p, name="track-noapproach", approach_decades=math.inf),
-}
+}.items():
+    register(_name, _factory)

@@ -1,7 +1,8 @@
 """The sampler harness (``nbtrack ablate``): one vehicle, no controller, each sampler and level.
 
-The vehicle flies straight at ``v_max`` to its sampling point, dwells ``n_m`` and samples, using
-the same bookkeeping as the simulation (:class:`~nbtrack.sampling.SamplingPoints`). For every
+The vehicle flies straight at ``v_max`` to its sampling point, dwells ``N_m`` and samples: the
+mission's own vehicle step (:func:`~nbtrack.sim.vehicle.team_step`, same bookkeeping, same random
+streams) with a straight-line pilot instead of the MPC. For every
 start, level and sampler it flies ``seeds`` flights and reports, per SPEC "How we measure":
 
 - *first reach*: time of the first sample whose true concentration is within 10^0.25 of the
@@ -17,18 +18,20 @@ from __future__ import annotations
 import csv
 import math
 import time
-from dataclasses import asdict, dataclass, field as dc_field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from .. import plots
+from ..config import Control, Sampling
 from ..errors import InputError
-from ..metrics import ON_LEVEL_DECADES, on_level_share
-from .params import SamplingParams
-from .agent import SamplingAgent
-from .points import PointStatus
-from .sampler import TIE_TOL, Sampler, make_sampler
+from ..levels import ON_LEVEL_DECADES
+from ..mapping import Exchange
+from ..metrics import on_level_share
+from ..sampling import TIE_TOL, Sampler, TeamContext, bind_team, make_sampler, new_map
+from .vehicle import StraightPilot, Vehicle, generators, team_step
 
 #: The paper's levels, kg m-3.
 LEVELS = (1e-7, 1e-6, 1e-5)
@@ -39,16 +42,16 @@ class HarnessConfig:
     """What the harness flies.
 
     ``hours`` of flight per run, ``seeds`` runs per (start, level, sampler) with seeds
-    ``0 .. seeds-1``, vehicle speed ``v_max`` m/s, time step ``dt`` s.
+    ``0 .. seeds-1``; the sampling section; the control section's ``v_max`` (m/s, the straight-line
+    speed) and ``sample_time`` (s, the time step).
     """
 
     hours: float = 2.0
     seeds: int = 5
     samplers: tuple[str, ...] = ("paper", "random")
     levels: tuple[float, ...] = LEVELS
-    v_max: float = 10.0
-    dt: float = 1.0
-    params: SamplingParams = dc_field(default_factory=SamplingParams)
+    sampling: Sampling = Sampling()
+    control: Control = Control()
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.hours) and self.hours > 0):
@@ -58,11 +61,14 @@ class HarnessConfig:
         if not self.samplers:
             raise InputError("samplers", self.samplers, "at least one sampler name")
         for name in self.samplers:
-            make_sampler(name, self.params)  # validates the name
+            make_sampler(name, self.sampling)  # validates the name
         if not self.levels or not all(math.isfinite(v) and v > 0 for v in self.levels):
             raise InputError("levels", self.levels, "one or more concentrations > 0 kg m-3")
-        if not (self.v_max > 0 and self.dt > 0):
-            raise InputError("v_max, dt", (self.v_max, self.dt), "> 0")
+
+    @property
+    def steps(self) -> int:
+        """Steps of one flight."""
+        return int(round(self.hours * 3600.0 / self.control.sample_time))
 
 
 @dataclass
@@ -105,36 +111,34 @@ class Flight:
 def fly(field, sampler: Sampler, level: float, start, seed: int, config: HarnessConfig, start_name: str = "") -> Flight:
     """Fly one vehicle for ``config.hours`` with ``sampler`` on ``level`` kg m-3 from ``start`` (m).
 
-    Each step: take the point to fly to (a new one if needed, created now), move straight towards
-    it by at most ``v_max * dt``, then let the bookkeeping see the new position (sampling if the
-    dwell is complete).
+    ``steps + 1`` vehicle steps at t = 0, T_s, ..., each measuring, planning and flying straight
+    (the last one's flight is not used): the track holds the ``steps + 1`` positions.
     """
-    p = config.params
-    agent = SamplingAgent(p.new_map(field.grid, 0), sampler, level, p, np.random.default_rng(seed))
-    n_steps = int(round(config.hours * 3600.0 / config.dt))
-    track = np.empty((n_steps + 1, 2))
-    x, y = float(start[0]), float(start[1])
-    track[0] = (x, y)
+    vehicle = Vehicle(0, start, level, sampler, new_map(config.sampling, field.grid, 0), config.sampling,
+                      generators(seed, 1)[0])
+    pilot = StraightPilot(config.control.v_max, config.control.sample_time)
+    dt, n = config.control.sample_time, config.steps
+    track = np.empty((n + 1, 2))
     st, sxy, expired, full_ties = [], [], 0, 0
     two_stage = hasattr(sampler, "select")
-    reach = config.v_max * config.dt
-    for k in range(1, n_steps + 1):
-        fresh = agent.points.point is None
-        goal = agent.target(x, y, (k - 1) * config.dt)
-        if fresh and two_stage:
-            full_ties += _all_tied(agent.last_proposal, level)
-        x, y = _step_towards(x, y, goal.x, goal.y, reach)
-        track[k] = (x, y)
-        event = agent.observe(field, x, y, k * config.dt)
-        if event.status is PointStatus.PROCESSED:
-            st.append(k * config.dt)
-            sxy.append((event.point.x, event.point.y))
-        elif event.status is PointStatus.EXPIRED:
-            expired += 1
+    proposals = 0
+    for k in range(n + 1):
+        track[k] = vehicle.position
+        if k == n:
+            proposals = vehicle.proposals  # the points drawn for the flight (the last step only measures)
+        before = vehicle.proposals
+        step = team_step([vehicle], field, k * dt, pilot)
+        for _, point, _ in step.samples:
+            st.append(k * dt)
+            sxy.append((point.x, point.y))
+        expired += len(step.expired)
+        if k < n and vehicle.proposals > before and two_stage:
+            full_ties += _all_tied(vehicle.last_proposal, level)
     sxy = np.asarray(sxy).reshape(-1, 2)
-    true = np.log10(np.maximum(np.asarray(field.at(sxy[:, 0], sxy[:, 1]), dtype=float), p.floor))
+    floor = config.sampling.floor
+    true = np.log10(np.maximum(np.asarray(field.at(sxy[:, 0], sxy[:, 1]), dtype=float), floor))
     return Flight(sampler.name, level, start_name, seed, track, np.asarray(st), sxy, true, expired,
-                  agent.proposals, full_ties if two_stage else None)
+                  proposals, full_ties if two_stage else None)
 
 
 @dataclass(frozen=True)
@@ -152,28 +156,24 @@ def fly_team(field, name: str, level: float, starts, seed: int, config: HarnessC
     does one; the team context is bound (every vehicle assigned ``level``) and, with ``share``,
     the maps are exchanged every step (all vehicles in range; otherwise never).
     """
-    from ..mapping import Exchange
-    from .baselines import TeamContext, bind_team
-
-    p, n = config.params, len(starts)
-    agents = [SamplingAgent(p.new_map(field.grid, v),
-                            bind_team(make_sampler(name, p), TeamContext(v, n, field.grid, levels=(level,) * n)),
-                            level, p, np.random.default_rng([seed, v])) for v in range(n)]
-    exchange = Exchange([a.map for a in agents])
-    pos = np.array(starts, dtype=float).reshape(n, 2)
+    n, sp = len(starts), config.sampling
+    vehicles = [Vehicle(v, start, level,
+                        bind_team(make_sampler(name, sp), TeamContext(v, n, field.grid, levels=(level,) * n)),
+                        new_map(sp, field.grid, v), sp, rngs)
+                for v, (start, rngs) in enumerate(zip(starts, generators(seed, n)))]
+    exchange = Exchange([v.map for v in vehicles])
+    pilot = StraightPilot(config.control.v_max, config.control.sample_time)
     out: list[list] = [[] for _ in range(n)]
     nearest = []
-    for k in range(1, int(round(config.hours * 3600 / config.dt)) + 1):
-        for v, a in enumerate(agents):
-            goal = a.target(*pos[v], (k - 1) * config.dt)
-            pos[v] = _step_towards(*pos[v], goal.x, goal.y, config.v_max * config.dt)
-            if a.observe(field, *pos[v], k * config.dt).status is PointStatus.PROCESSED:
-                out[v].append(pos[v].copy())
-        if share:
-            exchange.share(pos, math.inf)
-        d = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
-        np.fill_diagonal(d, np.inf)
-        nearest.append(d.min(axis=1))
+    for k in range(config.steps + 1):
+        step = team_step(vehicles, field, k * config.control.sample_time, pilot,
+                         (lambda pos: exchange.share(pos, math.inf)) if share else None)
+        for v, point, _ in step.samples:
+            out[v].append(step.states[v, :2].copy())
+        if k:
+            d = np.hypot(*(step.states[:, None, :2] - step.states[None, :, :2]).transpose(2, 0, 1))
+            np.fill_diagonal(d, np.inf)
+            nearest.append(d.min(axis=1))
     return TeamFlight([np.asarray(o).reshape(-1, 2) for o in out], np.asarray(nearest).reshape(-1, n))
 
 
@@ -181,15 +181,6 @@ def _all_tied(prop, level: float) -> bool:
     """True if every stage-1 candidate of ``prop`` is equally close to ``level`` (stage 2 is a coin toss)."""
     gap = np.abs(prop.stats.mean.ravel()[prop.candidates] - math.log10(level))
     return bool(gap.size > 1 and np.all(gap - gap.min() <= TIE_TOL))
-
-
-def _step_towards(x: float, y: float, tx: float, ty: float, reach: float) -> tuple[float, float]:
-    """Move from ``(x, y)`` straight towards ``(tx, ty)`` by at most ``reach`` m."""
-    dx, dy = tx - x, ty - y
-    d = math.hypot(dx, dy)
-    if d <= reach:
-        return tx, ty
-    return x + dx * reach / d, y + dy * reach / d
 
 
 def default_starts(field, outside=None, level: float = 1e-7, min_from_max: float = 2000.0) -> dict[str, tuple[float, float]]:
@@ -230,7 +221,7 @@ def run_ablation(field, config: HarnessConfig = HarnessConfig(), starts: dict | 
             for seed in range(config.seeds)]
     out = []
     for i, (s, lv, name, seed) in enumerate(jobs):
-        sampler = make_sampler(name, config.params)
+        sampler = make_sampler(name, config.sampling)
         out.append(fly(field, sampler, lv, starts[s], seed, config, s))
         if progress is not None:
             progress(i + 1, len(jobs))
@@ -290,13 +281,12 @@ def write_report(flights: Sequence[Flight], field, out_dir: Path, config: Harnes
     paths = [_write_csv(out_dir / "runs.csv", [f.result() for f in flights]),
              _write_csv(out_dir / "summary.csv", rows)]
     md = out_dir / "summary.md"
-    cfg = asdict(config)
-    note = (f"{config.hours:g} h flights, seeds 0..{config.seeds - 1}, v_max {config.v_max:g} m/s, "
-            f"params {cfg['params']}" + (f", wall {wall_s:.0f} s" if wall_s is not None else ""))
+    note = (f"{config.hours:g} h flights, seeds 0..{config.seeds - 1}, v_max {config.control.v_max:g} m/s, "
+            f"sampling {config.sampling.model_dump()}" + (f", wall {wall_s:.0f} s" if wall_s is not None else ""))
     md.write_text(f"# Sampler harness\n\n{note}\n\n{markdown_table(rows)}")
     paths.append(md)
     for start in dict.fromkeys(f.start for f in flights):
-        paths.append(plot_tracks([f for f in flights if f.start == start and f.seed == 0], field,
+        paths.append(plots.tracks([f for f in flights if f.start == start and f.seed == 0], field,
                                  out_dir / f"tracks-{start}.png", config.levels))
     return paths
 
@@ -307,49 +297,6 @@ def _write_csv(path: Path, rows: Sequence[dict]) -> Path:
         w.writeheader()
         w.writerows(rows)
     return path
-
-
-def plot_tracks(flights: Sequence[Flight], field, path: Path, levels: Sequence[float]) -> Path:
-    """Tracks (grey) and samples (on-level red, others blue) over the true level contours.
-
-    One panel per (sampler, level): rows samplers, columns levels. The view is the tracks' extent.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    samplers = list(dict.fromkeys(f.sampler for f in flights))
-    fig, axes = plt.subplots(len(samplers), len(levels), figsize=(4 * len(levels), 4 * len(samplers)),
-                             squeeze=False)
-    lv = field.log10()
-    g = field.grid
-    for f in flights:
-        ax = axes[samplers.index(f.sampler)][list(levels).index(f.level)]
-        ax.contour(g.x, g.y, lv, levels=sorted(math.log10(v) for v in levels), colors=["0.6", "0.3", "k"],
-                   linewidths=0.8)
-        ax.contour(g.x, g.y, lv, levels=[math.log10(f.level)], colors="g", linewidths=1.5)
-        ax.plot(f.track[:, 0], f.track[:, 1], color="0.5", lw=0.4)
-        on = f.on_level
-        ax.plot(f.sample_xy[~on, 0], f.sample_xy[~on, 1], ".", ms=1.5, color="tab:blue")
-        ax.plot(f.sample_xy[on, 0], f.sample_xy[on, 1], ".", ms=1.5, color="tab:red")
-        ax.plot(*f.track[0], "k^", ms=6)
-        lo, hi = f.track.min(0), f.track.max(0)
-        pad = max(300.0, 0.1 * float((hi - lo).max()))
-        span = float((hi - lo).max()) / 2 + pad
-        mid = (lo + hi) / 2
-        ax.set_xlim(mid[0] - span, mid[0] + span)
-        ax.set_ylim(mid[1] - span, mid[1] + span)
-        ax.set_aspect("equal")
-        ax.set_title(f"{f.sampler}, level {f.level:g}: on-level {on.mean() if on.size else float('nan'):.2f}",
-                     fontsize=9)
-        ax.tick_params(labelsize=7)
-    fig.suptitle(f"start {flights[0].start}, seed {flights[0].seed}: track grey, samples red on-level / blue off; "
-                 "level green", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
 
 
 def ablate(field=None, config: HarnessConfig = HarnessConfig(), out_dir: Path | None = None, progress=None,

@@ -1,0 +1,15 @@
+"""Every figure nbtrack draws, in one place above the core (matplotlib, Agg backend).
+
+- :mod:`~nbtrack.plots.mission` -- the paper's Fig. 3 (a)-(d), the metrics over time, the animation;
+- :mod:`~nbtrack.plots.field` -- a concentration field (the paper's Fig. 1);
+- :mod:`~nbtrack.plots.tracks` -- the sampler harness's tracks (``nbtrack ablate``).
+
+Functions take plain arrays (positions in m, fields in log10 kg/m^3) and write a file.
+"""
+
+from .field import plot_field
+from .mission import animate, colour_of, comparison, draw_field, draw_true_contours, snapshot, timeseries
+from .tracks import tracks
+
+__all__ = ["animate", "colour_of", "comparison", "draw_field", "draw_true_contours", "plot_field", "snapshot",
+           "timeseries", "tracks"]
