@@ -16,7 +16,7 @@ Parts (each importable alone; only :mod:`nbtrack.sim` knows them all):
 - :mod:`nbtrack.metrics`, :mod:`nbtrack.plots`, :mod:`nbtrack.cli`
 """
 
-__version__ = "0.1.0"
+from .version import __version__  # noqa: F401
 
 
 def __getattr__(name):

@@ -130,28 +130,14 @@ def _label(frame, keys: list[str], group) -> str:
 
 def box_plots(frame, path: Path) -> Path:
     """Box plots across seeds: one panel per metric and level, one box per group."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import campaign_boxes
 
     ok = frame[frame["status"] == "ok"]
     keys, tags = group_keys(frame), levels_of(frame)
     groups = list(ok.groupby(keys, sort=False))
-    fig, axes = plt.subplots(len(SUMMARY_METRICS), len(tags), figsize=(4 * len(tags), 3.2 * len(SUMMARY_METRICS)),
-                             squeeze=False)
-    for i, (prefix, (label, _)) in enumerate(SUMMARY_METRICS.items()):
-        for j, tag in enumerate(tags):
-            ax = axes[i][j]
-            data = [part[f"{prefix}_{tag}"].to_numpy(dtype=float) for _, part in groups]
-            ax.boxplot([d[np.isfinite(d)] for d in data], showmeans=True)
-            ax.set_xticks(range(1, len(groups) + 1), [_label(frame, keys, g) for g, _ in groups],
-                          rotation=30, ha="right", fontsize=8)
-            ax.set_title(f"{label}, level {tag} kg/m³", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    panels = {(label, tag): [part[f"{prefix}_{tag}"].to_numpy(dtype=float) for _, part in groups]
+              for prefix, (label, _) in SUMMARY_METRICS.items() for tag in tags}
+    return campaign_boxes(path, [_label(frame, keys, g) for g, _ in groups], panels, len(SUMMARY_METRICS), len(tags))
 
 
 def f1_curves(frame, table_dir: Path) -> tuple[dict, list[str]]:
@@ -179,27 +165,10 @@ def f1_curves(frame, table_dir: Path) -> tuple[dict, list[str]]:
 
 def f1_time_plot(frame, table_dir: Path, path: Path) -> tuple[Path, list[str]]:
     """Mean F1 over time per group, one panel per level; returns the path and runs lacking the data."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import campaign_f1_time
 
     curves, missing = f1_curves(frame, table_dir)
-    tags = levels_of(frame)
-    fig, axes = plt.subplots(1, len(tags), figsize=(4 * len(tags), 3.2), squeeze=False)
-    for j, tag in enumerate(tags):
-        ax = axes[0][j]
-        for label, c in curves.items():
-            if f"f1_{tag}" in c:
-                ax.plot(c["time_s"] / 3600, c[f"f1_{tag}"], marker=".", label=label)
-        ax.set_title(f"mean F1, level {tag} kg/m³", fontsize=9)
-        ax.set_xlabel("time, h")
-        ax.set_ylim(0, 1)
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path, missing
+    return campaign_f1_time(path, curves, levels_of(frame)), missing
 
 
 def report(table: str | Path, out: str | Path | None = None, plots: bool = True) -> tuple[str, list[Path]]:

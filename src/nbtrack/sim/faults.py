@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scenario import Faults, VehicleLoss
+from ..config import Faults, VehicleLoss
 
 
 def generator(seed: int, n_vehicles: int) -> np.random.Generator:
