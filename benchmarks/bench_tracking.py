@@ -5,7 +5,7 @@
 Per (level, sampler): seeds that reached the level, median first reach (s), whole-flight on-level
 share (mean, sd, min), samples, contour coverage (share of the true contour within 50 m of a
 sample) and ms per proposal. Flies the same single-vehicle harness as ``nbtrack ablate``
-(:func:`nbtrack.sampling.harness.fly`) but takes arbitrary seeds (tuning 0-4, report 100-109).
+(:func:`nbtrack.sim.harness.fly`) but takes arbitrary seeds (tuning 0-4, report 100-109).
 ``--second-plume`` flies in :data:`SECOND_PLUME`; ``python benchmarks/bench_tracking.py --write-second F.nc``
 writes it as NetCDF for ``nbtrack ablate --field F.nc``.
 """

@@ -1,8 +1,8 @@
-"""Baseline sampling strategies behind the :class:`~nbtrack.sampling.sampler.Sampler` interface.
+"""Baseline sampling strategies behind the :class:`~nbtrack.sampling.base.Sampler` interface.
 
 - ``straddle``: the level-set acquisition of Bryan et al. (2005), ``1.96 sigma - |mu - l|``,
   maximised over the action area on the same cell statistics as the paper's sampler (a
-  :class:`~nbtrack.sampling.sampler.TwoStageSampler` with this stage-1 score and one candidate).
+  :class:`~nbtrack.sampling.two_stage.TwoStageSampler` with this stage-1 score and one candidate).
 - ``lawnmower``: a coordinated boustrophedon sweep of the whole work area by the team; the team's
   lanes lie side by side, so vehicles flying them in step stay within ``d_com`` of each other.
 - ``follower``: a classic bang-bang boundary follower; it turns by a fixed angle toward the level

@@ -15,7 +15,7 @@ outer vehicle go on; otherwise it is the wrapped sampler. Where a teammate is co
 shared map only: the position of its newest sample (what this vehicle can know; sampling points
 are seconds apart, so this lags by about 100 m).
 
-Escorting vehicles all head for the same teammate, so with a :class:`~nbtrack.sampling.tracking.Spread`
+Escorting vehicles all head for the same teammate, so with a :class:`~nbtrack.sampling.track.Spread`
 the step is instead the cell of the action area that maximises
 ``-PULL |c - mate| / d_act`` plus the spread penalty of *every* other teammate (an escort is
 travel, not tracking: a teammate of any level nearby is one to keep away from). Without
