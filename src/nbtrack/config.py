@@ -28,9 +28,20 @@ from .errors import InputError
 
 
 class Section(BaseModel):
-    """A validated, immutable configuration section: unknown keys, NaN and infinity are refused."""
+    """A validated, immutable configuration section: unknown keys, NaN and infinity are refused, and
+    types are strict (no ``"10"`` for a number, no ``true`` for an integer; an integer is a valid
+    float). Sequences are tuples: :func:`as_tuples` turns a parsed file's lists into tuples first."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False, strict=True)
+
+
+def as_tuples(value):
+    """``value`` with every list (at any depth, e.g. TOML arrays) turned into a tuple, for strict validation."""
+    if isinstance(value, dict):
+        return {k: as_tuples(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return tuple(as_tuples(v) for v in value)
+    return value
 
 
 #: Impact-area weightings of the paper's sampler (SPEC decision 3); ``literal`` is the paper as printed.

@@ -33,7 +33,19 @@ class InputError(NbtrackError, ValueError):
         self.allowed = allowed
         self.source = source
         where = f"{source}: " if source else ""
-        super().__init__(f"{where}{field} = {value!r} is not allowed; expected {allowed}")
+        super().__init__(f"{where}{field} = {shorten(repr(value))} is not allowed; expected {shorten(str(allowed), 400)}")
+
+
+#: Longest value shown in an error line, characters (a 50 MB value is not echoed whole).
+MAX_SHOWN = 120
+
+
+def shorten(text: str, limit: int = MAX_SHOWN) -> str:
+    """``text``, or its start and end around ``...`` with its length when longer than ``limit``."""
+    if len(text) <= limit:
+        return text
+    keep = max(limit - 30, 10)
+    return f"{text[: keep // 2]}...{text[-(keep // 2):]} ({len(text)} characters)"
 
 
 class SolverError(NbtrackError):

@@ -19,10 +19,16 @@ import tomllib
 from pathlib import Path
 
 import tomli_w
+from scipy.spatial import cKDTree
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from .config import Control, Faults, Outage, Output, Sampling, Section, VehicleLoss  # noqa: F401 (the sections, re-exported)
+from .config import Control, Faults, Outage, Output, Sampling, Section, VehicleLoss, as_tuples  # noqa: F401
 from .errors import InputError
+
+#: Limits of a scenario (docs/robustness.md): checked before anything costly.
+MAX_VEHICLES = 1000
+MAX_DURATION_S = 7 * 24 * 3600.0
+MAX_FILE_BYTES = 10_000_000
 
 
 def _known_strategy(name: str | None) -> str | None:
@@ -50,10 +56,11 @@ class Scenario(Section):
     name: str = Field(default="paper", pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
                       description="run name (used in folder names): letters, digits, '.', '_', '-'")
     seed: int = Field(default=1, ge=0, description="seed of every random choice")
-    duration: float = Field(default=6.5 * 3600, gt=0, description="T_sim, s")
-    plume: str = Field(default="default", description='"default" or a NetCDF/GeoTIFF file')
+    duration: float = Field(default=6.5 * 3600, gt=0, le=MAX_DURATION_S, description="T_sim, s (at most 7 days)")
+    plume: str = Field(default="default", min_length=1, max_length=4096,
+                       description='"default" or a NetCDF/GeoTIFF file')
     comm_range: float = Field(default=4000.0, gt=0, description="physical communication range, m")
-    vehicles: tuple[Vehicle, ...] = Field(min_length=1)
+    vehicles: tuple[Vehicle, ...] = Field(min_length=1, max_length=MAX_VEHICLES)
     sampling: Sampling = Sampling()
     control: Control = Control()
     output: Output = Output()
@@ -81,13 +88,13 @@ class Scenario(Section):
         for i, v in enumerate(self.vehicles):
             if v.level <= self.sampling.floor:
                 raise InputError(f"vehicles[{i}].level", v.level, f"> sampling.floor = {self.sampling.floor:g} kg/m^3")
-        for i, a in enumerate(self.vehicles):
-            for j in range(i):
-                d = math.dist(a.start, self.vehicles[j].start)
-                if d < self.control.d_col:
-                    raise InputError(f"vehicles[{i}].start", list(a.start),
-                                     f"a start at least control.d_col = {self.control.d_col} m from "
-                                     f"vehicles[{j}].start (it is {d:.3g} m)")
+        starts = [v.start for v in self.vehicles]
+        close = sorted(cKDTree(starts).query_pairs(self.control.d_col)) if len(starts) > 1 else []
+        for j, i in close[:1]:  # O(n log n): a 1000-vehicle team validates in milliseconds
+            d = math.dist(starts[i], starts[j])
+            raise InputError(f"vehicles[{i}].start", list(starts[i]),
+                             f"a start at least control.d_col = {self.control.d_col} m from "
+                             f"vehicles[{j}].start (it is {d:.3g} m)")
 
     def _check_faults(self) -> None:
         """Fault entries name existing vehicles, each vehicle is lost at most once."""
@@ -148,20 +155,32 @@ def from_dict(data: dict, source: str | None = None) -> Scenario:
     """Validate a dictionary into a :class:`Scenario`; errors name the field."""
     if not isinstance(data, dict):
         raise InputError("scenario", type(data).__name__, "a table of scenario fields", source)
+    vehicles = data.get("vehicles")
+    if isinstance(vehicles, (list, tuple)) and len(vehicles) > MAX_VEHICLES:  # cheap checks first
+        raise InputError("vehicles", f"{len(vehicles)} vehicles", f"at most {MAX_VEHICLES} vehicles", source)
     try:
-        return Scenario.model_validate(data)
+        return Scenario.model_validate(as_tuples(data))
     except ValidationError as exc:
         raise _input_error(exc, source) from None
 
 
 def load(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file."""
+    return from_toml(read_text(path, "scenario file", "a TOML file"), source=str(path))
+
+
+def read_text(path: str | Path, what: str, kind: str, limit: int = MAX_FILE_BYTES) -> str:
+    """The UTF-8 text of a small input file; a missing, unreadable, huge or non-UTF-8 file is an
+    :class:`InputError` naming it (``what``: the field, ``kind``: what it should be)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        if path.stat().st_size > limit:
+            raise InputError(what, str(path), f"{kind} of at most {limit // 1_000_000} MB")
+        return path.read_bytes().decode("utf-8")
     except OSError as exc:
-        raise InputError("scenario file", str(path), f"a readable TOML file ({exc.strerror})") from None
-    return from_toml(text, source=str(path))
+        raise InputError(what, str(path), f"a readable {kind} ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(what, str(path), f"{kind} in UTF-8 (byte {exc.start} is not)") from None
 
 
 def from_toml(text: str, source: str | None = None) -> Scenario:

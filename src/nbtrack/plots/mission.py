@@ -74,7 +74,7 @@ def snapshot(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels,
     ax.set_xlim(_km(grid.xmin), _km(grid.xmax))
     ax.set_ylim(_km(grid.ymin), _km(grid.ymax))
     ax.set_title(title)
-    if tracks:
+    if any(len(smp) for smp in samples):
         ax.legend(loc="upper left", fontsize=7, markerscale=2)
     _colourbar(fig, ax, im)
     fig.savefig(path, dpi=150)
