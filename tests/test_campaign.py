@@ -83,7 +83,7 @@ def test_tiny_sweep_on_dask_records_failures_and_skips_existing_runs(tmp_path, c
     assert bad["status"] == "failed" and "missing.nc" in bad["error"]
     folder = Path(good["folder"])
     assert (folder / "metrics.json").is_file() and (folder / "f1_over_time.csv").is_file()
-    assert json.loads((folder / "run.json").read_text())["status"] == "ok"
+    assert json.loads((folder / "row.json").read_text())["status"] == "ok"
     assert (Path(bad["folder"]) / "error.txt").is_file()
 
     capsys.readouterr()

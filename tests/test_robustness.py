@@ -16,7 +16,7 @@ from nbtrack.control import formulation
 from nbtrack.control.highs import SolveResult
 from nbtrack.errors import InputError
 from nbtrack.plume import Field, write_field
-from nbtrack.sim import checkpoint, faults
+from nbtrack.sim import checkpoint, faults, folder
 from test_sim import small_field
 
 #: metrics that measure wall time, not the run: allowed to differ between two identical runs
@@ -36,6 +36,11 @@ def two(seconds=120, formulation_="fast", **kw) -> scenario.Scenario:
         "control": {"formulation": formulation_, "time_limit": 30.0}, "output": {"progress": False}, **kw,
     }
     return scenario.from_dict(data)
+
+
+def ckpt(out: Path) -> Path:
+    """The checkpoint of an unfinished run into ``out`` (it lives in ``OUT.partial``)."""
+    return folder.work_folder(out) / checkpoint.FILENAME
 
 
 def same_metrics(a: dict, b: dict) -> None:
@@ -224,7 +229,7 @@ def test_resume_is_identical_to_an_uninterrupted_run(tmp_path):
     sim.run(scn, fld, out=tmp_path / "straight")
     part = sim.run(scn, fld, out=tmp_path / "split", steps=300)
     assert part.metrics["stopped_at_step"] == 300
-    _, state = checkpoint.load(tmp_path / "split" / checkpoint.FILENAME)
+    _, state = checkpoint.load(ckpt(tmp_path / "split"))
     assert state["k"] == 300
     res = sim.resume(tmp_path / "split", fld)
     assert res.metrics["steps"] == 600 and "stopped_at_step" not in res.metrics
@@ -256,8 +261,9 @@ def test_ctrl_c_writes_checkpoint_and_partial_results(tmp_path, monkeypatch):
     with pytest.raises(sim.RunInterrupted) as info:
         sim.run(scn, fld, out=tmp_path / "r")
     assert info.value.result.metrics["stopped_at_step"] == 10
-    assert json.loads((tmp_path / "r" / "metrics.json").read_text())["steps"] == 10
-    assert checkpoint.load(tmp_path / "r" / checkpoint.FILENAME)[1]["k"] == 10
+    assert json.loads((folder.work_folder(tmp_path / "r") / "metrics.json").read_text())["steps"] == 10
+    assert not (tmp_path / "r").exists()  # incomplete: only the work folder
+    assert checkpoint.load(ckpt(tmp_path / "r"))[1]["k"] == 10
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     monkeypatch.setattr(sim.Mission, "step", step)
     res = sim.resume(tmp_path / "r", fld, steps=20)
@@ -312,14 +318,14 @@ def test_sigkill_then_resume_is_identical(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", code])
     try:
         deadline = time.monotonic() + 60
-        while not (out / checkpoint.FILENAME).exists() and time.monotonic() < deadline and proc.poll() is None:
+        while not ckpt(out).exists() and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.02)
         proc.send_signal(signal.SIGKILL)
     finally:
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
-    assert not (out / "metrics.json").exists()  # killed mid-run: no results yet
-    assert checkpoint.load(out / checkpoint.FILENAME)[1]["k"] < 90
+    assert not out.exists() and not (folder.work_folder(out) / "metrics.json").exists()  # killed mid-run
+    assert checkpoint.load(ckpt(out))[1]["k"] < 90
     sim.resume(out, fld)
     sim.run(scn, fld, out=tmp_path / "straight")
     same_folders(tmp_path / "straight", out)
@@ -328,7 +334,7 @@ def test_sigkill_then_resume_is_identical(tmp_path):
 def test_corrupted_foreign_and_mismatched_checkpoints(tmp_path):
     fld = small_field()
     sim.run(two(20, output={"progress": False, "checkpoint_minutes": 0.25}), fld, out=tmp_path / "r", steps=10)
-    good = (tmp_path / "r" / checkpoint.FILENAME).read_bytes()
+    good = ckpt(tmp_path / "r").read_bytes()
     cases = {
         "truncated": good[: len(good) // 2],
         "text": b"not a checkpoint at all",
@@ -336,13 +342,13 @@ def test_corrupted_foreign_and_mismatched_checkpoints(tmp_path):
     }
     for name, blob in cases.items():
         d = tmp_path / name
-        d.mkdir()
-        (d / checkpoint.FILENAME).write_bytes(blob)
+        ckpt(d).parent.mkdir()
+        ckpt(d).write_bytes(blob)
         with pytest.raises(InputError, match="checkpoint"):
             sim.resume(d, fld)
     foreign = tmp_path / "foreign"
-    foreign.mkdir()
-    np.savez(foreign / checkpoint.FILENAME, x=np.arange(3))
+    ckpt(foreign).parent.mkdir()
+    np.savez(ckpt(foreign), x=np.arange(3))
     with pytest.raises(InputError, match="checkpoint"):
         sim.resume(foreign, fld)
     hill = small_field()
@@ -383,8 +389,8 @@ def _rewrite_meta(src: Path, dst: Path, edit) -> None:
     meta = json.loads(bytes(data.pop("__meta__")))
     edit(meta)
     blob = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-    dst.mkdir()
-    np.savez(dst / checkpoint.FILENAME, __meta__=blob, **data)
+    ckpt(dst).parent.mkdir()
+    np.savez(ckpt(dst), __meta__=blob, **data)
 
 
 @pytest.mark.parametrize("what", ["step index", "level", "alive flag", "wall time", "fallback count",
@@ -404,7 +410,7 @@ def test_edited_checkpoint_metadata_is_refused(tmp_path, capsys, what):
         "fallback count": lambda m: m["state"]["record"].update(fallbacks=3),
         "stored scenario": lambda m: m.update(scenario=m["scenario"].replace("seed = 5", "seed = 6")),
     }
-    _rewrite_meta(tmp_path / "r" / checkpoint.FILENAME, tmp_path / "edited", edits[what])
+    _rewrite_meta(ckpt(tmp_path / "r"), tmp_path / "edited", edits[what])
     assert cli.main(["run", "--resume", str(tmp_path / "edited"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "checkpoint metadata" in err[0] and "hash mismatch" in err[0]

@@ -3,8 +3,8 @@
 A sweep file (TOML) names what to vary; ``nbtrack sweep SWEEP.toml`` (or :func:`sweep`) runs every
 combination as an independent :func:`nbtrack.sim.run` on a Dask cluster and writes::
 
-    OUT/runs/<run id>/        the run's results folder (metrics.json, CSVs, figures),
-                              plus run.json (its parameters and status) and f1_over_time.csv
+    OUT/runs/<run id>/        the run's results folder (metrics.json, CSVs, f1_over_time.csv, figures,
+                              run.json: its completion record), plus row.json (its table row)
     OUT/results.csv           the tidy table: one row per run, its parameters, status, error and
                               every metric of metrics.json flattened (``f1_1e-07``, ``mpc_median_ms``)
 
@@ -21,7 +21,7 @@ Example sweep file::
     "sampling.action_range" = [60.0, 90.0]
 
 A run's id is readable and ends in a hash of its fully resolved scenario, so rerunning a campaign
-skips exactly the runs whose results (``metrics.json``) already exist, and a changed setting makes
+skips exactly the runs whose results folder is complete (its ``run.json`` record checks out), and a changed setting makes
 new runs. A failed run is recorded with its error (``status = "failed"``) and the campaign goes on;
 it is retried on the next rerun.
 """
@@ -43,6 +43,7 @@ from typing import Any, Callable
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .errors import InputError
+from .sim.results import level_tag
 
 #: Name of the tidy table in a campaign folder.
 TABLE = "results.csv"
@@ -192,12 +193,6 @@ def plan(sweep: SweepFile, out: Path, base_dir: Path = Path("."), source: str = 
 
 
 # --- one run (executes on a Dask worker) ------------------------------------------------------
-def level_tag(level: float) -> str:
-    """A level as a column suffix: ``1e-07`` (shortest exact ``g`` form for levels like ``2.5e-07``)."""
-    short = f"{level:.0e}"
-    return short if float(short) == level else f"{level:g}"
-
-
 def flatten_metrics(metrics: dict) -> dict:
     """metrics.json as one flat row: per-level figures get a ``_<level>`` suffix (``f1_1e-07``),
     nested tables a prefix (``mpc_median_ms``); lists become ``; ``-joined text. None stays None."""
@@ -221,46 +216,42 @@ def _row(spec: RunSpec, status: str, error: str = "", metrics: dict | None = Non
             **flatten_metrics(metrics or {})}
 
 
-def _write_f1_over_time(folder: Path, result) -> None:
-    """``f1_over_time.csv`` (time_s, then F1 per level) of a finished run."""
-    from .sim.results import f1_timeseries
-
-    times, f1 = f1_timeseries(result.record, result.field, result.scenario)
-    levels = sorted(f1)
-    lines = ["time_s," + ",".join(f"f1_{level_tag(lv)}" for lv in levels)]
-    lines += [f"{t:g}," + ",".join(f"{f1[lv][i]:.6g}" for lv in levels) for i, t in enumerate(times)]
-    (folder / "f1_over_time.csv").write_text("\n".join(lines) + "\n")
+#: A campaign's own record of one run (its table row), beside the run's results.
+ROW = "row.json"
 
 
 def execute(spec: RunSpec) -> dict:
-    """Fly one run and write its folder; the table row. Never raises: a failure is a ``failed`` row."""
+    """Fly one run and write its folder; the table row. Never raises: a failure is a ``failed`` row.
+
+    The run's results folder appears complete or not at all (:mod:`nbtrack.sim.folder`); an
+    incomplete earlier try is replaced."""
     from . import scenario as sc
     from .sim import run
     from .sim.recorder import write_metrics
 
     folder = Path(spec.folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "error.txt").unlink(missing_ok=True)  # from an earlier failed try
     start = time.perf_counter()
     try:
-        result = run(sc.from_dict(spec.scenario), out=folder, progress=False)
-        _write_f1_over_time(folder, result)
+        run(sc.from_dict(spec.scenario), out=folder, progress=False, force=True)
         row = _row(spec, "ok", metrics=json.loads((folder / "metrics.json").read_text()))
     except Exception as exc:  # noqa: BLE001 -- a failed run is data, not the end of the campaign
+        folder.mkdir(parents=True, exist_ok=True)
         (folder / "error.txt").write_text(traceback.format_exc())
         row = _row(spec, "failed", f"{type(exc).__name__}: {exc}")
     row["campaign_wall_s"] = time.perf_counter() - start
-    write_metrics(folder / "run.json", row)
+    write_metrics(folder / ROW, row)
     return row
 
 
 def cached_row(spec: RunSpec) -> dict | None:
-    """The row of a run whose results already exist (``metrics.json``), else None."""
+    """The row of a run whose results folder is complete (its ``run.json`` record checks out), else None."""
+    from .sim.folder import is_complete
+
     folder = Path(spec.folder)
-    if not (folder / "metrics.json").is_file():
+    if not is_complete(folder):
         return None
     row = _row(spec, "ok", metrics=json.loads((folder / "metrics.json").read_text()))
-    info = folder / "run.json"
+    info = folder / ROW
     if info.is_file():
         row["campaign_wall_s"] = json.loads(info.read_text()).get("campaign_wall_s")
     return row

@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .errors import NbtrackError
+from .errors import NbtrackError, shorten
 
 
 # --- nbtrack plume ---------------------------------------------------------------
@@ -59,6 +59,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--formulation", choices=("paper", "fast"), help="MILP formulation")
     p.add_argument("--out", type=Path, help="results folder (default: a new folder under runs/)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder whole")
     p.add_argument("--resume", type=Path, metavar="DIR",
                    help="continue the run whose checkpoint is in results folder DIR (its scenario is used)")
     p.set_defaults(func=_cmd_run)
@@ -97,9 +98,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         result = _resumed(args) if args.resume else _started(args)
     except RunInterrupted as stop:
-        where = stop.result.out
+        where, again = stop.result.out, stop.resume_as
         print(f"interrupted at t = {stop.result.metrics['sim_s']:g} s"
-              + (f"; partial results and checkpoint in {where}; continue with: nbtrack run --resume {where}"
+              + (f"; partial results and checkpoint in {where}; continue with: nbtrack run --resume {again}"
                  if where else ""), file=sys.stderr)
         return 130
     for w in result.metrics.get("warnings", []):
@@ -115,7 +116,7 @@ def _started(args: argparse.Namespace):
 
     scn = _resolved_scenario(args)
     out = args.out or _new_run_folder(scn.name)
-    return run(scn, out=out, progress=not args.quiet)
+    return run(scn, out=out, progress=not args.quiet, force=args.force)
 
 
 def _resumed(args: argparse.Namespace):
@@ -125,7 +126,8 @@ def _resumed(args: argparse.Namespace):
     from .sim.loop import resume
 
     given = [name for name, v in (("scenario", args.scenario), ("--hours", args.hours), ("--seed", args.seed),
-                                  ("--formulation", args.formulation), ("--out", args.out)) if v is not None]
+                                  ("--formulation", args.formulation), ("--out", args.out),
+                                  ("--force", args.force or None)) if v is not None]
     if given:
         raise InputError("--resume", str(args.resume),
                          f"no {', '.join(given)} with it (the checkpoint holds the scenario; results go to DIR)")
@@ -299,15 +301,49 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. Every failure is one line on stderr: bad input (:class:`InputError`) and
+    unwritable output exit with status 2, Ctrl-C with 130, a closed pipe quietly with 141, anything
+    unexpected with 1; ``--debug`` shows the traceback instead."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # nbtrack plume ... | head
+        _silence_stdout()
+        return 141
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print(f"nbtrack {args.command}: interrupted", file=sys.stderr)
+        return 130
     except NbtrackError as exc:
         if args.debug:
             raise
         print(f"nbtrack {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        if args.debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"nbtrack {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 -- a bug: one line, the traceback with --debug
+        if args.debug:
+            raise
+        print(f"nbtrack {args.command}: internal error: {type(exc).__name__}: {shorten(str(exc), 300)} "
+              "(run with --debug for the traceback, and please report it)", file=sys.stderr)
+        return 1
+
+
+def _silence_stdout() -> None:
+    """After a closed pipe, point stdout at /dev/null so the interpreter's exit flush stays quiet."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -36,6 +36,14 @@ class InputError(NbtrackError, ValueError):
         super().__init__(f"{where}{field} = {shorten(repr(value))} is not allowed; expected {shorten(str(allowed), 400)}")
 
 
+class OutputError(NbtrackError):
+    """A result cannot be written: ``path`` and the reason (unwritable, full disk, ...)."""
+
+    def __init__(self, path: str, reason: str):
+        self.path, self.reason = path, reason
+        super().__init__(f"cannot write {shorten(path, 300)}: {reason}")
+
+
 #: Longest value shown in an error line, characters (a 50 MB value is not echoed whole).
 MAX_SHOWN = 120
 

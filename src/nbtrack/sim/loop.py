@@ -41,7 +41,7 @@ from ..mapping.sharing import components
 from ..plume import Field, default_plume, read_field
 from ..sampling import TeamContext, bind_team, make_sampler, new_map
 from ..scenario import Scenario, from_toml, paper_scenario
-from . import checkpoint, faults
+from . import checkpoint, faults, folder
 from .recorder import Recorder, write_faults
 from .results import Result, evaluate, write_folder
 from .vehicle import MPCPilot, TeamStep, Vehicle, generators, team_step
@@ -254,16 +254,25 @@ class Mission:
 
 
 class RunInterrupted(KeyboardInterrupt):
-    """Ctrl-C stopped a run after a whole step; ``result`` holds the partial results (written to
-    ``result.out`` with a checkpoint there, when the run had a results folder)."""
+    """Ctrl-C stopped a run after a whole step; ``result`` holds the partial results (written with a
+    checkpoint to ``result.out``, the run's work folder, when it had a results folder) and
+    ``resume_as`` the folder to give ``nbtrack run --resume``."""
 
-    def __init__(self, result: Result):
+    def __init__(self, result: Result, resume_as: Path | None = None):
         super().__init__(f"interrupted at t = {result.metrics['sim_s']:g} s")
         self.result = result
+        self.resume_as = resume_as
+
+
+def estimated_bytes(scn: Scenario, fld: Field) -> int:
+    """About how much a results folder of ``scn`` takes, bytes (CSV rows, NetCDF, figures, checkpoints)."""
+    rows = scn.steps * len(scn.vehicles)
+    checkpoints = rows * 80 if scn.output.checkpoint_minutes is not None else 0
+    return int(rows * 150 + checkpoints + fld.grid.nx * fld.grid.ny * 8 + 10_000_000)
 
 
 def run(scenario: Scenario | None = None, field: Field | None = None, *, out: str | Path | None = None,
-        progress: bool | None = None, steps: int | None = None) -> Result:
+        progress: bool | None = None, steps: int | None = None, force: bool = False) -> Result:
     """Fly a whole mission and evaluate it; the Python API equal to ``nbtrack run``.
 
     Parameters
@@ -273,12 +282,16 @@ def run(scenario: Scenario | None = None, field: Field | None = None, *, out: st
     field:
         The true field (default: the scenario's ``plume``).
     out:
-        Results folder to write (nothing is written when ``None``); checkpoints go there too.
+        Results folder (nothing is written when ``None``). It appears only when the run is complete;
+        until then the run works in ``OUT.partial`` (checkpoints, partial results;
+        :mod:`nbtrack.sim.folder`). An existing non-empty ``out`` is refused unless ``force``.
     progress:
         Show a progress bar (default: the scenario's ``output.progress``).
     steps:
-        Stop after this many steps (default: the whole ``duration``); with ``out``, a checkpoint
-        is written where it stops, so :func:`resume` can continue it.
+        Stop after this many steps (default: the whole ``duration``); with ``out``, the partial
+        results and a checkpoint are left in ``OUT.partial``, so :func:`resume` can continue it.
+    force:
+        Replace an existing ``out`` (and any unfinished ``OUT.partial``) whole.
 
     Raises
     ------
@@ -287,32 +300,35 @@ def run(scenario: Scenario | None = None, field: Field | None = None, *, out: st
     """
     scn = scenario if scenario is not None else paper_scenario()
     fld = field if field is not None else load_field(scn)
-    return _fly(Mission(scn, fld), out, progress, steps)
+    mission = Mission(scn, fld)
+    work = folder.prepare(Path(out), force, estimated_bytes(scn, fld)) if out is not None else None
+    return _fly(mission, Path(out) if out is not None else None, work, progress, steps)
 
 
-def resume(folder: str | Path, field: Field | None = None, *, progress: bool | None = None,
+def resume(out: str | Path, field: Field | None = None, *, progress: bool | None = None,
            steps: int | None = None) -> Result:
-    """Continue the run whose checkpoint is in ``folder`` (its results folder) to its end.
+    """Continue the stopped run whose results folder is ``out`` (its checkpoint is in ``OUT.partial``).
 
     The scenario comes from the checkpoint; ``field`` defaults to the scenario's plume and must be
     the field the run started with. ``steps`` counts from the mission's start, as in :func:`run`.
-    The results folder is rewritten; they equal those of a run that was never stopped (except the
-    wall-time figures).
+    The results equal those of a run that was never stopped (except the wall-time figures).
     """
-    folder = Path(folder)
-    path = folder / checkpoint.FILENAME
+    out = Path(out)
+    work = folder.reopen(out)
+    path = work / checkpoint.FILENAME
     meta, state = checkpoint.load(path)
     scn = from_toml(meta["scenario"], source=f"{path} (scenario)")
     fld = field if field is not None else load_field(scn)
     mission = Mission(scn, fld)
     checkpoint.restore(mission, meta, state, str(path))
-    return _fly(mission, folder, progress, steps)
+    return _fly(mission, out, work, progress, steps)
 
 
-def _fly(mission: Mission, out: str | Path | None, progress: bool | None, steps: int | None) -> Result:
-    """Step ``mission`` to ``steps`` (or its end), checkpointing; evaluate and write the results."""
+def _fly(mission: Mission, out: Path | None, work: Path | None, progress: bool | None,
+         steps: int | None) -> Result:
+    """Step ``mission`` to ``steps`` (or its end), checkpointing into ``work``; evaluate, write the
+    results into ``work`` and, when the mission is complete, move them to ``out``."""
     scn = mission.scenario
-    out = Path(out) if out is not None else None
     total = scn.steps if steps is None else max(min(int(steps), scn.steps), mission.k)
     show = scn.output.progress if progress is None else progress
     every = scn.checkpoint_steps
@@ -323,30 +339,32 @@ def _fly(mission: Mission, out: str | Path | None, progress: bool | None, steps:
         while mission.k < total and not stop.is_set():
             mission.step()
             k = mission.k
-            if every is not None and k % every == 0 and out is not None:
-                _save(mission, out, start)
+            if every is not None and k % every == 0 and work is not None:
+                _save(mission, work, start)
                 saved_at = k
             if show and (k % 300 == 0 or k == total):
                 bar.set_postfix_str(f"t={mission.t / 3600:.2f} h samples={len(mission.record.samples)} "
                                     f"on-level={mission.on_level_now():.2f}", refresh=False)
                 bar.update(k - bar.n)
     interrupted = stop.is_set() and mission.k < total
-    if out is not None and saved_at != mission.k and (interrupted or mission.k < scn.steps or every is not None):
-        _save(mission, out, start)
+    if work is not None and saved_at != mission.k:  # a kill while the results are written stays resumable
+        _save(mission, work, start)
     mission.wall_s += time.perf_counter() - start
-    result = _evaluate(mission, out)
+    with _ctrl_c():  # the first Ctrl-C while writing waits for the folder; a second one stops at once
+        result = _evaluate(mission, work)
     if interrupted:
-        raise RunInterrupted(result)
+        raise RunInterrupted(result, out)
+    if work is not None and mission.k == scn.steps:
+        result.out = folder.complete(work, out, keep=(checkpoint.FILENAME,) if every is not None else ())
     return result
 
 
-def _save(mission: Mission, out: Path, start: float) -> None:
-    """Write ``mission``'s checkpoint into the results folder ``out`` (wall time counted to now)."""
-    out.mkdir(parents=True, exist_ok=True)
+def _save(mission: Mission, work: Path, start: float) -> None:
+    """Write ``mission``'s checkpoint into the work folder (wall time counted to now)."""
     wall = mission.wall_s
     mission.wall_s = wall + time.perf_counter() - start
     try:
-        checkpoint.save(out / checkpoint.FILENAME, mission)
+        checkpoint.save(work / checkpoint.FILENAME, mission)
     finally:
         mission.wall_s = wall
 

@@ -111,11 +111,28 @@ def write_folder(out: Path, result: Result) -> Path:
     truth = fld.log10(floor)
     final = result.reconstruction_log10
     rec_io.write_reconstruction(out / "reconstruction.nc", fld.grid, final, truth, floor)
-    _figures(figs, result, truth, final)
+    times, f1 = f1_timeseries(rec, fld, scn)
+    write_f1_over_time(out / "f1_over_time.csv", times, f1)
+    _figures(figs, result, truth, final, times, f1)
     return out
 
 
-def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray) -> None:
+def level_tag(level: float) -> str:
+    """A level as a column suffix: ``1e-07`` (shortest exact ``g`` form for levels like ``2.5e-07``)."""
+    short = f"{level:.0e}"
+    return short if float(short) == level else f"{level:g}"
+
+
+def write_f1_over_time(path: Path, times: np.ndarray, f1: dict) -> None:
+    """``f1_over_time.csv``: ``time_s``, then ``f1_<level>`` per level, every ``output.metrics_interval``."""
+    levels = sorted(f1)
+    lines = ["time_s," + ",".join(f"f1_{level_tag(lv)}" for lv in levels)]
+    lines += [f"{t:g}," + ",".join(f"{f1[lv][i]:.6g}" for lv in levels) for i, t in enumerate(times)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, times: np.ndarray,
+             f1: dict) -> None:
     scn, rec, fld = result.scenario, result.record, result.field
     dt = scn.control.sample_time
     floor_l = np.log10(scn.sampling.floor)
@@ -132,7 +149,6 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray) -
         plots.snapshot(figs / f"fig3{letter}_{t / 3600:.1f}h.png", fld.grid, truth, field_t, floor_l, scn.levels,
                        tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)")
     plots.comparison(figs / "fig3d_reconstruction.png", fld.grid, truth, final, floor_l, scn.levels)
-    times, f1 = f1_timeseries(rec, fld, scn)
     steps = np.arange(rec.done) * dt
     plots.timeseries(figs / "metrics_over_time.png", times, f1, steps,
                      rec.min_pair_between_steps[: rec.done], rec.max_pair[: rec.done], scn.control.d_col,
