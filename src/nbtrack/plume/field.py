@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..grid import Grid
+from .geo import GeoRef
 
 #: Floor (kg m-3) below which concentrations are clipped before taking log10 (SPEC decision 1).
 LOG_FLOOR = 1e-12
@@ -34,6 +35,13 @@ class Field:
         Where the field comes from (model and parameters, or the file it was read from).
     units:
         Always ``"kg m-3"``; readers convert other mass concentrations on input.
+    georef:
+        Optional :class:`nbtrack.plume.geo.GeoRef`: how the grid's metres map to a
+        coordinate reference system (and so to longitude/latitude); ``None`` when the
+        field's coordinates are local metres of unknown CRS (the default plume).
+    notes:
+        What the reader did to the file to get this field (variable chosen, dimensions
+        squeezed, coordinates snapped, projection, units converted), one sentence each.
 
     Raises
     ------
@@ -45,11 +53,16 @@ class Field:
     grid: Grid
     values: np.ndarray
     description: str = ""
+    georef: GeoRef | None = None
+    notes: tuple[str, ...] = ()
     units: ClassVar[str] = "kg m-3"
 
     def __post_init__(self) -> None:
         if not isinstance(self.grid, Grid):
             raise InputError("grid", type(self.grid).__name__, "an nbtrack.grid.Grid")
+        if self.georef is not None and not isinstance(self.georef, GeoRef):
+            raise InputError("georef", type(self.georef).__name__, "an nbtrack.plume.geo.GeoRef or None")
+        object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
         values = _validated_values(self.values, self.grid.shape)
         object.__setattr__(self, "values", values)
 
