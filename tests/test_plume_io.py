@@ -217,7 +217,7 @@ def test_geotiff_from_another_tool_north_up_in_mg(tmp_path):
     (dict(nodata=-9999.0), "nodata"),
     (dict(transform=Affine(10.0, 1.0, 0.0, 0.0, -10.0, 50.0)), "rotation"),
     (dict(transform=from_origin(0.0, 50.0, 10.0, 20.0)), "square"),
-    (dict(crs="EPSG:4326"), "projected"),
+    (dict(crs="EPSG:2263"), "projected CRS in metres"),  # US feet (EPSG:4326 is now projected: issue 15)
 ])
 def test_malformed_geotiff_gives_a_clear_error(tmp_path, kwargs, word):
     v = sample_values()[::-1].copy()
