@@ -17,22 +17,48 @@ from .errors import NbtrackError
 # --- nbtrack plume ---------------------------------------------------------------
 def _add_plume(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plume", help="write the default (or a given) plume field and its picture")
-    p.add_argument("field", nargs="?", help="a NetCDF/GeoTIFF field to show instead of the default")
+    p.add_argument("field", nargs="?", help="a NetCDF/GeoTIFF field or a receptor table (CSV, AERMOD "
+                   "PLOTFILE) to show instead of the default")
     p.add_argument("--out", type=Path, help="NetCDF file to write (CF-style, kg m-3)")
     p.add_argument("--png", type=Path, help="PNG picture to write (log scale, level contours)")
+    p.add_argument("--geojson", type=Path, help="GeoJSON file of the true contours of the paper's levels "
+                   "(lon/lat where the field is georeferenced, else metres)")
+    p.add_argument("--variable", help="data variable (NetCDF) or concentration column (table) to read")
+    p.add_argument("--height", type=float, help="flight level, m, for a file with several heights "
+                   "(picked or interpolated log-linearly)")
+    p.add_argument("--cell", type=float, help="cell size, m, of the grid made from lat/lon data or "
+                   "receptor points (default: the native size / the receptors' spacing)")
+    p.add_argument("--crs", help="CRS of the file's coordinates where it does not say, e.g. EPSG:32632")
+    p.add_argument("--units", help="concentration units where the file does not say, e.g. 'ug/m3'")
+    p.add_argument("--molar-mass", type=float, help="molar mass, g/mol, to convert ppm/ppb/ppt by volume")
+    p.add_argument("--temperature", type=float, help="air temperature, K, for ppm conversion (default 298.15)")
+    p.add_argument("--pressure", type=float, help="air pressure, Pa, for ppm conversion (default 101325)")
     p.set_defaults(func=_cmd_plume)
 
 
 def _cmd_plume(args: argparse.Namespace) -> int:
-    """Load (or generate) the field, print its level geometry, write --out/--png."""
+    """Load (or generate) the field, print what the reader did and its level geometry, write outputs."""
     from . import plume
 
     if args.field:
-        fld, starts, source = plume.read_field(args.field), None, None
+        fld = plume.read_field(args.field, args.variable, height=args.height, cell=args.cell,
+                               crs=args.crs, units=args.units, molar_mass=args.molar_mass,
+                               temperature=args.temperature, pressure=args.pressure)
+        starts, source = None, None
     else:
         p = plume.DEFAULT_PLUME
         fld, starts, source = plume.default_plume(), plume.DEFAULT_START, (p.source_x, p.source_y)
-    print(fld)
+    g = fld.grid
+    if args.field:
+        print(f"{args.field}: {g.nx} x {g.ny} cells of {g.dx:g} m over x {g.xmin:g}..{g.xmax:g} m, "
+              f"y {g.ymin:g}..{g.ymax:g} m; max {fld.max:.3g} {fld.units}")
+        for note in fld.notes:
+            print(f"  - {note}")
+        if fld.georef is not None:
+            print(f"  - georeferenced: {fld.georef.name} (origin at {fld.georef.x_origin:.3f}, "
+                  f"{fld.georef.y_origin:.3f} m of it)")
+    else:
+        print(fld)
     for level in plume.PAPER_LEVELS:
         r = fld.level_region(level)
         state = "closed" if r.closed else "NOT closed"
@@ -46,6 +72,10 @@ def _cmd_plume(args: argparse.Namespace) -> int:
         from .plume.plot import plot_field
 
         print(f"wrote {plot_field(fld, args.png, plume.PAPER_LEVELS, starts=starts, source=source)}")
+    if args.geojson:
+        from .plume.contours import write_field_contours
+
+        print(f"wrote {write_field_contours(fld, args.geojson, plume.PAPER_LEVELS)}")
     return 0
 
 

@@ -3,9 +3,13 @@
 - :class:`Field` -- a concentration grid in kg m-3 with bilinear point queries
 - :func:`default_plume` -- the embedded Gaussian plume (:mod:`nbtrack.plume.gaussian`)
 - :func:`read_field`, :func:`write_field` -- NetCDF (CF-style) and GeoTIFF in and out
+- :func:`read_table` -- receptor tables and AERMOD PLOTFILEs, gridded (:mod:`.points`)
+- :class:`GeoRef`, :func:`to_lonlat`, :func:`from_lonlat` -- a field's metres on Earth (:mod:`.geo`)
+- :func:`write_contours`, :func:`contours_geojson` -- super-level sets as GeoJSON (:mod:`.contours`)
 - :func:`nbtrack.plume.plot.plot_field` -- the publication picture (imports matplotlib)
 """
 
+from .contours import contours_geojson, superlevel_geometry, write_contours, write_field_contours
 from .field import LOG_FLOOR, Field, LevelRegion
 from .gaussian import (
     DEFAULT_GRID,
@@ -19,14 +23,17 @@ from .gaussian import (
     gaussian_plume,
     start_positions,
 )
+from .geo import GeoRef, from_lonlat, to_lonlat
 from .io import read_field, write_field
+from .points import grid_points, read_table
 
 #: The paper's three concentration levels, kg m-3 (Sec. IV-A).
 PAPER_LEVELS = (1e-7, 1e-6, 1e-5)
 
 __all__ = [
     "DEFAULT_GRID", "DEFAULT_PLUME", "DEFAULT_START", "DEFAULT_START_AREA", "LOG_FLOOR",
-    "PAPER_LEVELS", "STABILITY_CLASSES", "Field", "GaussianPlume", "LevelRegion",
-    "briggs_sigmas", "default_plume", "gaussian_plume", "read_field", "start_positions",
-    "write_field",
+    "PAPER_LEVELS", "STABILITY_CLASSES", "Field", "GaussianPlume", "GeoRef", "LevelRegion",
+    "briggs_sigmas", "contours_geojson", "default_plume", "from_lonlat", "gaussian_plume",
+    "grid_points", "read_field", "read_table", "start_positions", "superlevel_geometry",
+    "to_lonlat", "write_contours", "write_field", "write_field_contours",
 ]
