@@ -156,7 +156,7 @@ def areas(field):
 def test_latlon_grid_at_49_9_n_keeps_the_area_above_each_level(tmp_path):
     """HYSPLIT layout (time, levels of length 1, latitude, longitude) in ug m-3.
 
-    Measured: areas within 0.2 % of the native 20 m metric field (largest |rel. diff| 0.0017).
+    Measured: +0.04 %, +0.05 %, -0.52 % (1e-7, 1e-6, 1e-5) against the native 20 m metric field.
     """
     lon, lat, v = latlon_plume()
     f = read_field(write(tmp_path, hysplit_ds(lon, lat, v * 1e9, units="ug m-3")))

@@ -73,7 +73,11 @@ class GeoRef:
     @property
     def proj(self) -> str:
         """The CRS as a PROJ string (for people; the WKT is authoritative)."""
-        return self.crs.to_proj4()
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "you will likely lose information": we keep the WKT
+            return self.crs.to_proj4()
 
     @property
     def name(self) -> str:
