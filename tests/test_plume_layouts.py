@@ -188,6 +188,24 @@ def test_georef_round_trip_and_cell_option(tmp_path):
     assert g.name == "EPSG:32632" and "+proj=utm" in g.proj
 
 
+def test_georeferenced_field_round_trips_through_netcdf_with_a_grid_mapping(tmp_path):
+    from nbtrack.plume import write_field
+
+    lon, lat, v = latlon_plume(dlat=0.001, dlon=0.0015)
+    f = read_field(write(tmp_path, hysplit_ds(lon, lat, v)))
+    out = write_field(f, tmp_path / "back.nc")
+    with xr.open_dataset(out) as ds:  # CF: x/y in the CRS, a grid mapping GIS tools read
+        assert ds["concentration"].attrs["grid_mapping"] == "crs"
+        assert ds["crs"].attrs["grid_mapping_name"] == "azimuthal_equidistant"
+        assert float(ds["x"][0]) == pytest.approx(f.grid.x0 + f.georef.x_origin)
+    back = read_field(out)  # the grid to rounding (x + origin - origin)
+    assert back.grid.shape == f.grid.shape
+    np.testing.assert_allclose([back.grid.x0, back.grid.y0, back.grid.dx], [f.grid.x0, f.grid.y0, f.grid.dx],
+                               rtol=1e-12, atol=1e-8)
+    np.testing.assert_array_equal(back.values, f.values)
+    np.testing.assert_allclose(back.georef.to_lonlat(100.0, 200.0), f.georef.to_lonlat(100.0, 200.0), atol=1e-9)
+
+
 def test_geotiff_in_epsg_4326_is_projected(tmp_path):
     rasterio = pytest.importorskip("rasterio")
     from rasterio.transform import Affine

@@ -199,7 +199,7 @@ def _read_netcdf(path: Path, variable: str | None, *, height=None, cell=None, cr
             raise InputError(da.name, "unreadable data", f"numeric values ({exc})", src) from None
         file_units = da.attrs.get("units")
         description = _description(da, ds, src)
-        file_crs = _grid_mapping_crs(ds, da, src)
+        file_crs, origin = _grid_mapping_crs(ds, da, src)
         if geographic:
             lon, flip_x = _monotonic_axis(ds, xdim, src)
             lat, flip_y = _monotonic_axis(ds, ydim, src)
@@ -231,10 +231,13 @@ def _read_netcdf(path: Path, variable: str | None, *, height=None, cell=None, cr
                              f"{dev:.2g} of the spacing; up to {SNAP_TOLERANCE:g} is snapped)")
         if dy != dx and abs(dx - dy) > _SILENT_SNAP * dx:
             notes.append(f"cells made square: dx = {dx:g} m, dy = {dy:g} m -> {dx:g} m")
-        grid = Grid(float(x[0]), float(y[0]), float(dx), len(x), len(y))
         georef = None
         if crs_obj is not None:
             georef = _metric_georef(crs_obj, src)
+            if origin is not None and crs is None:  # written by write_field: back to metres from the corner
+                x, y = x - origin[0], y - origin[1]
+                georef = GeoRef(georef.crs_wkt, origin[0], origin[1], georef.source)
+        grid = Grid(float(x[0]), float(y[0]), float(dx), len(x), len(y))
         if cell is not None:
             notes.append(f"cell={cell:g} ignored: the file is already a regular metre grid of {dx:g} m")
     if crs_note:
@@ -469,13 +472,16 @@ def _grid_mapping_crs(ds, da, src: str):
     elif "spatial_ref" in ds.variables:
         attrs = dict(ds["spatial_ref"].attrs)
     if not attrs:
-        return None
+        return None, None
     from pyproj import CRS
 
+    origin = None
+    if "nbtrack_x_origin" in attrs and "nbtrack_y_origin" in attrs:
+        origin = (float(attrs.pop("nbtrack_x_origin")), float(attrs.pop("nbtrack_y_origin")))
     try:
         if "crs_wkt" in attrs or "spatial_ref" in attrs:
-            return CRS.from_wkt(attrs.get("crs_wkt") or attrs["spatial_ref"])
-        return CRS.from_cf(attrs)
+            return CRS.from_wkt(attrs.get("crs_wkt") or attrs["spatial_ref"]), origin
+        return CRS.from_cf(attrs), origin
     except Exception as exc:  # pyproj raises several types
         raise InputError("grid_mapping", name or "crs", f"a CF grid mapping pyproj can read ({exc}); "
                          "or give crs=...", src) from None
@@ -521,26 +527,37 @@ def _description(da, ds, src: str) -> str:
 
 
 def _write_netcdf(field: Field, path: Path) -> None:
-    """CF-style NetCDF4 file, float64, lossless."""
+    """CF-style NetCDF4 file, float64, lossless.
+
+    A georeferenced field gets a CF grid mapping ``crs`` (pyproj's ``to_cf``, with
+    ``crs_wkt``) and x/y in that CRS (the field's metres plus the false origin, so GIS
+    tools place it); ``nbtrack_x_origin``/``nbtrack_y_origin`` let :func:`read_field`
+    restore the metres from the corner.
+    """
     import xarray as xr
 
     g = field.grid
     coord_attrs = {"units": "m"}
+    xo, yo = (0.0, 0.0) if field.georef is None else (field.georef.x_origin, field.georef.y_origin)
     ds = xr.Dataset(
         {"concentration": (("y", "x"), field.values, {
             "units": Field.units, "long_name": "ground-level mass concentration",
             "standard_name": "mass_concentration_in_air"})},
         coords={
-            "x": ("x", g.x, {**coord_attrs, "axis": "X", "standard_name": "projection_x_coordinate",
-                            "long_name": "x of cell centre"}),
-            "y": ("y", g.y, {**coord_attrs, "axis": "Y", "standard_name": "projection_y_coordinate",
-                            "long_name": "y of cell centre"}),
+            "x": ("x", g.x + xo, {**coord_attrs, "axis": "X", "standard_name": "projection_x_coordinate",
+                                 "long_name": "x of cell centre"}),
+            "y": ("y", g.y + yo, {**coord_attrs, "axis": "Y", "standard_name": "projection_y_coordinate",
+                                 "long_name": "y of cell centre"}),
         },
         attrs={"Conventions": "CF-1.8", "title": "nbtrack concentration field",
                "description": field.description, "source": "nbtrack"},
     )
     encoding = {"concentration": {"zlib": True, "complevel": 4, "_FillValue": None},
                 "x": {"_FillValue": None}, "y": {"_FillValue": None}}
+    if field.georef is not None:
+        ds["crs"] = ((), np.int32(0), {**field.georef.crs.to_cf(), "nbtrack_x_origin": xo,
+                                      "nbtrack_y_origin": yo})
+        ds["concentration"].attrs["grid_mapping"] = "crs"
     ds.to_netcdf(path, engine="netcdf4", encoding=encoding)
 
 
