@@ -23,17 +23,29 @@ def _add_plume(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--png", type=Path, help="PNG picture to write (log scale, level contours)")
     p.add_argument("--geojson", type=Path, help="GeoJSON file of the true contours of the paper's levels "
                    "(lon/lat where the field is georeferenced, else metres)")
-    p.add_argument("--variable", help="data variable (NetCDF) or concentration column (table) to read")
-    p.add_argument("--height", type=float, help="flight level, m, for a file with several heights "
-                   "(picked or interpolated log-linearly)")
-    p.add_argument("--cell", type=float, help="cell size, m, of the grid made from lat/lon data or "
-                   "receptor points (default: the native size / the receptors' spacing)")
-    p.add_argument("--crs", help="CRS of the file's coordinates where it does not say, e.g. EPSG:32632")
-    p.add_argument("--units", help="concentration units where the file does not say, e.g. 'ug/m3'")
-    p.add_argument("--molar-mass", type=float, help="molar mass, g/mol, to convert ppm/ppb/ppt by volume")
-    p.add_argument("--temperature", type=float, help="air temperature, K, for ppm conversion (default 298.15)")
-    p.add_argument("--pressure", type=float, help="air pressure, Pa, for ppm conversion (default 101325)")
+    _add_read_options(p)
     p.set_defaults(func=_cmd_plume)
+
+
+def _add_read_options(p: argparse.ArgumentParser) -> None:
+    """The options of :func:`nbtrack.plume.read_field` (docs/plume.md), shared by plume, run and ablate."""
+    g = p.add_argument_group("reading a plume file")
+    g.add_argument("--variable", help="data variable (NetCDF) or concentration column (table) to read")
+    g.add_argument("--height", type=float, help="flight level, m, for a file with several heights "
+                   "(picked or interpolated log-linearly)")
+    g.add_argument("--cell", type=float, help="cell size, m, of the grid made from lat/lon data or "
+                   "receptor points (default: the native size / the receptors' spacing)")
+    g.add_argument("--crs", help="CRS of the file's coordinates where it does not say, e.g. EPSG:32632")
+    g.add_argument("--units", help="concentration units where the file does not say, e.g. 'ug/m3'")
+    g.add_argument("--molar-mass", type=float, help="molar mass, g/mol, to convert ppm/ppb/ppt by volume")
+    g.add_argument("--temperature", type=float, help="air temperature, K, for ppm conversion (default 298.15)")
+    g.add_argument("--pressure", type=float, help="air pressure, Pa, for ppm conversion (default 101325)")
+
+
+def _read_options(args: argparse.Namespace) -> dict:
+    """The read options given on the command line (the scenario's ``plume_options`` names)."""
+    names = ("variable", "height", "cell", "crs", "units", "molar_mass", "temperature", "pressure")
+    return {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
 
 
 def _cmd_plume(args: argparse.Namespace) -> int:
@@ -41,9 +53,7 @@ def _cmd_plume(args: argparse.Namespace) -> int:
     from . import plume
 
     if args.field:
-        fld = plume.read_field(args.field, args.variable, height=args.height, cell=args.cell,
-                               crs=args.crs, units=args.units, molar_mass=args.molar_mass,
-                               temperature=args.temperature, pressure=args.pressure)
+        fld = plume.read_field(args.field, **_read_options(args))
         starts, source = None, None
     else:
         p = plume.DEFAULT_PLUME
@@ -90,6 +100,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, help="results folder (default: a new folder under runs/)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--force", action="store_true", help="replace an existing --out folder whole")
+    _add_read_options(p)
     p.add_argument("--resume", type=Path, metavar="DIR",
                    help="continue the run whose checkpoint is in results folder DIR (its scenario is used)")
     p.set_defaults(func=_cmd_run)
@@ -106,6 +117,8 @@ def _resolved_scenario(args: argparse.Namespace):
         changes["seed"] = args.seed
     if args.plume is not None:
         changes["plume"] = str(args.plume)
+    if _read_options(args):
+        changes["plume_options"] = {**scn.plume_options.model_dump(), **_read_options(args)}
     if getattr(args, "formulation", None):
         changes["control"] = {**scn.control.model_dump(), "formulation": args.formulation}
     return scn.replace(**changes) if changes else scn
@@ -152,17 +165,16 @@ def _started(args: argparse.Namespace):
 def _resumed(args: argparse.Namespace):
     """Continue the checkpoint in ``--resume DIR``; the scenario is the checkpoint's."""
     from .errors import InputError
-    from .plume import read_field
     from .sim.loop import resume
 
     given = [name for name, v in (("scenario", args.scenario), ("--hours", args.hours), ("--seed", args.seed),
                                   ("--formulation", args.formulation), ("--out", args.out),
                                   ("--force", args.force or None)) if v is not None]
+    given += [f"--{k.replace('_', '-')}" for k in _read_options(args)]
     if given:
         raise InputError("--resume", str(args.resume),
                          f"no {', '.join(given)} with it (the checkpoint holds the scenario; results go to DIR)")
-    fld = read_field(args.plume) if args.plume else None
-    return resume(args.resume, fld, progress=not args.quiet)
+    return resume(args.resume, plume=args.plume, progress=not args.quiet)
 
 
 def _summary_table(m: dict) -> str:
@@ -226,7 +238,9 @@ def _add_ablate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=int, default=5, help="runs per start, level and sampler (default 5)")
     p.add_argument("--samplers", default="paper,random", help="comma-separated sampler names (default paper,random)")
     p.add_argument("--levels", default="1e-7,1e-6,1e-5", help="comma-separated levels, kg m-3 (default the paper's)")
-    p.add_argument("--field", type=Path, help="a NetCDF/GeoTIFF field to fly in instead of the default plume")
+    p.add_argument("--field", type=Path, help="a NetCDF/GeoTIFF field or receptor table to fly in instead of "
+                   "the default plume")
+    _add_read_options(p)
     p.add_argument("--outside", type=float, nargs=2, metavar=("X", "Y"),
                    help="the start outside the plume, m (default: the default plume's first start)")
     p.add_argument("--out", type=Path, default=Path("ablate"), help="folder for CSV, markdown and track pictures")
@@ -248,7 +262,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     if args.field is not None:
         from .plume import read_field
 
-        field = read_field(args.field)
+        field = read_field(args.field, **_read_options(args))
     _, rows, wall = ablate(field, config, args.out, outside=args.outside)
     print(markdown_table(rows), end="")
     print(f"{len(rows) * config.seeds} flights in {wall:.1f} s; report in {args.out}/")

@@ -158,6 +158,30 @@ class Control(Section):
         return self.a_max * math.cos(math.pi / self.n_gamma)
 
 
+class PlumeOptions(Section):
+    """How a plume file is read (:func:`nbtrack.plume.read_field`; docs/plume.md). Ignored for the
+    embedded default plume."""
+
+    variable: str | None = Field(default=None, max_length=256, description="the data variable to read "
+                                 "(default: the one concentration variable)")
+    height: float | None = Field(default=None, ge=0, description="flight height, m, picked or interpolated "
+                                 "(log-linear) from a vertical dimension")
+    cell: float | None = Field(default=None, gt=0, description="cell size, m, of a resampled lat/lon grid or "
+                               "gridded point table (default: the native size)")
+    crs: str | None = Field(default=None, max_length=4096, description="CRS of the coordinates, e.g. "
+                            "\"EPSG:32632\" (default: the file's)")
+    units: str | None = Field(default=None, max_length=64, description="concentration units "
+                              "(default: the file's)")
+    molar_mass: float | None = Field(default=None, gt=0, description="g/mol, to convert ppm/ppb/ppt by volume")
+    temperature: float | None = Field(default=None, gt=100, description="air temperature for ppm, K "
+                                      "(default 298.15)")
+    pressure: float | None = Field(default=None, gt=0, description="air pressure for ppm, Pa (default 101325)")
+
+    def read_options(self) -> dict:
+        """The options given, as keyword arguments of :func:`nbtrack.plume.read_field`."""
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
 class Output(Section):
     """What the run records besides the always-written results."""
 

@@ -22,7 +22,8 @@ import tomli_w
 from scipy.spatial import cKDTree
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from .config import Control, Faults, Outage, Output, Sampling, Section, VehicleLoss, as_tuples  # noqa: F401
+from .config import (Control, Faults, Outage, Output, PlumeOptions, Sampling, Section, VehicleLoss,  # noqa: F401
+                     as_tuples)
 from .errors import InputError
 
 #: Limits of a scenario (docs/robustness.md): checked before anything costly.
@@ -59,6 +60,7 @@ class Scenario(Section):
     duration: float = Field(default=6.5 * 3600, gt=0, le=MAX_DURATION_S, description="T_sim, s (at most 7 days)")
     plume: str = Field(default="default", min_length=1, max_length=4096,
                        description='"default" or a NetCDF/GeoTIFF file')
+    plume_options: PlumeOptions = PlumeOptions()
     comm_range: float = Field(default=4000.0, gt=0, description="physical communication range, m")
     vehicles: tuple[Vehicle, ...] = Field(min_length=1, max_length=MAX_VEHICLES)
     sampling: Sampling = Sampling()

@@ -508,31 +508,40 @@ def _write_netcdf(field: Field, path: Path) -> None:
     tools place it); ``nbtrack_x_origin``/``nbtrack_y_origin`` let :func:`read_field`
     restore the metres from the corner.
     """
-    import xarray as xr
-
-    g = field.grid
-    coord_attrs = {"units": "m"}
-    xo, yo = (0.0, 0.0) if field.georef is None else (field.georef.x_origin, field.georef.y_origin)
-    ds = xr.Dataset(
-        {"concentration": (("y", "x"), field.values, {
-            "units": Field.units, "long_name": "ground-level mass concentration",
-            "standard_name": "mass_concentration_in_air"})},
-        coords={
-            "x": ("x", g.x + xo, {**coord_attrs, "axis": "X", "standard_name": "projection_x_coordinate",
-                                 "long_name": "x of cell centre"}),
-            "y": ("y", g.y + yo, {**coord_attrs, "axis": "Y", "standard_name": "projection_y_coordinate",
-                                 "long_name": "y of cell centre"}),
-        },
-        attrs={"Conventions": "CF-1.8", "title": "nbtrack concentration field",
-               "description": field.description, "source": "nbtrack"},
-    )
+    ds = cf_dataset(field.grid, {"concentration": (field.values, {
+        "units": Field.units, "long_name": "ground-level mass concentration",
+        "standard_name": "mass_concentration_in_air"})}, field.georef,
+        {"title": "nbtrack concentration field", "description": field.description})
     encoding = {"concentration": {"zlib": True, "complevel": 4, "_FillValue": None},
                 "x": {"_FillValue": None}, "y": {"_FillValue": None}}
-    if field.georef is not None:
-        ds["crs"] = ((), np.int32(0), {**field.georef.crs.to_cf(), "nbtrack_x_origin": xo,
-                                      "nbtrack_y_origin": yo})
-        ds["concentration"].attrs["grid_mapping"] = "crs"
     ds.to_netcdf(path, engine="netcdf4", encoding=encoding)
+
+
+def cf_dataset(grid: Grid, variables: dict, georef: GeoRef | None = None, attrs: dict | None = None):
+    """A CF-1.8 ``xarray.Dataset`` of ``variables`` (name -> (values (ny, nx), attrs)) on ``grid``.
+
+    With a ``georef`` the x/y coordinates are in its CRS (the grid's metres plus the false origin)
+    and a grid mapping ``crs`` (pyproj's ``to_cf``; ``nbtrack_x_origin``/``nbtrack_y_origin`` give
+    the origin back) is attached to every variable, so GIS tools place the data.
+    """
+    import xarray as xr
+
+    xo, yo = (0.0, 0.0) if georef is None else (georef.x_origin, georef.y_origin)
+    ds = xr.Dataset(
+        {name: (("y", "x"), values, dict(a)) for name, (values, a) in variables.items()},
+        coords={
+            "x": ("x", grid.x + xo, {"units": "m", "axis": "X", "standard_name": "projection_x_coordinate",
+                                     "long_name": "x of cell centre"}),
+            "y": ("y", grid.y + yo, {"units": "m", "axis": "Y", "standard_name": "projection_y_coordinate",
+                                     "long_name": "y of cell centre"}),
+        },
+        attrs={"Conventions": "CF-1.8", "source": "nbtrack", **(attrs or {})},
+    )
+    if georef is not None:
+        ds["crs"] = ((), np.int32(0), {**georef.crs.to_cf(), "nbtrack_x_origin": xo, "nbtrack_y_origin": yo})
+        for name in variables:
+            ds[name].attrs["grid_mapping"] = "crs"
+    return ds
 
 
 # --- GeoTIFF -----------------------------------------------------------------------

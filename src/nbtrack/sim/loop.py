@@ -55,7 +55,7 @@ DISTANCE_TOL_M = 1e-6
 def load_field(scn: Scenario, plume: str | Path | None = None) -> Field:
     """The field a scenario flies in: ``plume`` if given, else the scenario's (``"default"``)."""
     source = str(plume) if plume is not None else scn.plume
-    return default_plume() if source == "default" else read_field(source)
+    return default_plume() if source == "default" else read_field(source, **scn.plume_options.read_options())
 
 
 def check_fits(scn: Scenario, fld: Field) -> list[str]:
@@ -305,12 +305,13 @@ def run(scenario: Scenario | None = None, field: Field | None = None, *, out: st
     return _fly(mission, Path(out) if out is not None else None, work, progress, steps)
 
 
-def resume(out: str | Path, field: Field | None = None, *, progress: bool | None = None,
-           steps: int | None = None) -> Result:
+def resume(out: str | Path, field: Field | None = None, *, plume: str | Path | None = None,
+           progress: bool | None = None, steps: int | None = None) -> Result:
     """Continue the stopped run whose results folder is ``out`` (its checkpoint is in ``OUT.partial``).
 
-    The scenario comes from the checkpoint; ``field`` defaults to the scenario's plume and must be
-    the field the run started with. ``steps`` counts from the mission's start, as in :func:`run`.
+    The scenario comes from the checkpoint; ``field`` (or the file ``plume``, read with the
+    scenario's ``plume_options``, for a file that has moved) defaults to the scenario's plume and
+    must be the field the run started with. ``steps`` counts from the mission's start, as in :func:`run`.
     The results equal those of a run that was never stopped (except the wall-time figures).
     """
     out = Path(out)
@@ -318,7 +319,7 @@ def resume(out: str | Path, field: Field | None = None, *, progress: bool | None
     path = work / checkpoint.FILENAME
     meta, state = checkpoint.load(path)
     scn = from_toml(meta["scenario"], source=f"{path} (scenario)")
-    fld = field if field is not None else load_field(scn)
+    fld = field if field is not None else load_field(scn, plume)
     mission = Mission(scn, fld)
     checkpoint.restore(mission, meta, state, str(path))
     return _fly(mission, out, work, progress, steps)

@@ -18,13 +18,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from ..grid import Grid
+from ..plume.io import cf_dataset
 
 TRAJECTORY_COLUMNS = ("time_s", "vehicle", "x_m", "y_m", "vx_m_s", "vy_m_s", "ax_m_s2", "ay_m_s2",
                       "target_x_m", "target_y_m")
 SAMPLE_COLUMNS = ("time_s", "vehicle", "x_m", "y_m", "measured_kg_m3", "true_kg_m3", "level_kg_m3")
+#: Appended to both tables when the field is georeferenced (degrees, WGS84 via the field's CRS).
+LONLAT_COLUMNS = ("lon", "lat")
 
 
 #: Per-step arrays of a :class:`Recorder`: name -> (fill value, dtype); rows are steps.
@@ -125,43 +127,45 @@ class Recorder:
         self.comm = {key: int(v) for key, v in d["comm"].items()}
 
 
-def write_trajectories(path: Path, rec: Recorder, dt: float) -> None:
-    """``trajectories.csv``: one row per recorded step and vehicle."""
+def write_trajectories(path: Path, rec: Recorder, dt: float, georef=None) -> None:
+    """``trajectories.csv``: one row per recorded step and vehicle; ``lon, lat`` (degrees) appended
+    where the field is georeferenced."""
     steps = rec.done
     t = np.repeat(np.arange(steps) * dt, rec.n_vehicles)
     v = np.tile(np.arange(rec.n_vehicles), steps)
     body = rec.trajectory[:steps].reshape(-1, 8)
-    table = np.column_stack([t, v, body])
-    fmt = ["%.1f", "%d"] + ["%.10g"] * 8
-    np.savetxt(path, table, delimiter=",", header=",".join(TRAJECTORY_COLUMNS), comments="", fmt=fmt)
+    columns, cols, fmt = TRAJECTORY_COLUMNS, [t, v, body], ["%.1f", "%d"] + ["%.10g"] * 8
+    if georef is not None:
+        lon, lat = georef.to_lonlat(body[:, 0], body[:, 1])
+        columns, cols, fmt = columns + LONLAT_COLUMNS, cols + [lon, lat], fmt + ["%.8f", "%.8f"]
+    np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(columns), comments="", fmt=fmt)
 
 
-def write_samples(path: Path, rec: Recorder) -> None:
-    """``samples.csv``: one row per processed sample."""
+def write_samples(path: Path, rec: Recorder, georef=None) -> None:
+    """``samples.csv``: one row per processed sample; ``lon, lat`` (degrees) appended where the
+    field is georeferenced."""
+    lonlat = None
+    if georef is not None and rec.samples:
+        lonlat = np.column_stack(georef.to_lonlat(rec.sample_array("x_m"), rec.sample_array("y_m")))
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(SAMPLE_COLUMNS)
-        for row in rec.samples:
-            w.writerow([f"{row[0]:.1f}", int(row[1])] + [f"{x:.9g}" for x in row[2:]])
+        w.writerow(SAMPLE_COLUMNS + (LONLAT_COLUMNS if georef is not None else ()))
+        for i, row in enumerate(rec.samples):
+            extra = [f"{x:.8f}" for x in lonlat[i]] if lonlat is not None else []
+            w.writerow([f"{row[0]:.1f}", int(row[1])] + [f"{x:.9g}" for x in row[2:]] + extra)
 
 
-def write_reconstruction(path: Path, grid: Grid, rec_log10: np.ndarray, true_log10: np.ndarray, floor: float) -> None:
-    """``reconstruction.nc``: the interpolated field beside the true one, CF-style, kg m-3."""
-    coords = {
-        "x": ("x", grid.x, {"units": "m", "standard_name": "projection_x_coordinate", "axis": "X"}),
-        "y": ("y", grid.y, {"units": "m", "standard_name": "projection_y_coordinate", "axis": "Y"}),
-    }
+def write_reconstruction(path: Path, grid: Grid, rec_log10: np.ndarray, true_log10: np.ndarray, floor: float,
+                         georef=None) -> None:
+    """``reconstruction.nc``: the interpolated field beside the true one, CF-style, kg m-3 (with the
+    field's grid mapping where it is georeferenced)."""
     attrs = {"units": "kg m-3"}
-    ds = xr.Dataset(
-        {
-            "reconstruction": (("y", "x"), 10.0 ** rec_log10, {**attrs, "long_name": (
-                "linear interpolation of the samples over their Delaunay triangulation in log10 space; "
-                f"floor {floor:g} kg m-3 outside their hull")}),
-            "concentration": (("y", "x"), 10.0 ** true_log10, {**attrs, "long_name": "true concentration"}),
-        },
-        coords=coords,
-        attrs={"Conventions": "CF-1.8", "source": "nbtrack"},
-    )
+    ds = cf_dataset(grid, {
+        "reconstruction": (10.0 ** rec_log10, {**attrs, "long_name": (
+            "linear interpolation of the samples over their Delaunay triangulation in log10 space; "
+            f"floor {floor:g} kg m-3 outside their hull")}),
+        "concentration": (10.0 ** true_log10, {**attrs, "long_name": "true concentration"}),
+    }, georef)
     packed = {"dtype": "float32", "zlib": True, "complevel": 4}
     ds.to_netcdf(path, encoding={"reconstruction": packed, "concentration": packed})
 

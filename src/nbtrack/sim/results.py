@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import metrics, plots
 from ..plume import Field
+from ..plume.contours import write_contours
 from ..scenario import Scenario, dumps
 from . import recorder as rec_io
 from .recorder import Recorder
@@ -106,11 +107,13 @@ def write_folder(out: Path, result: Result) -> Path:
     floor = scn.sampling.floor
     (out / "config.toml").write_text(dumps(scn))
     rec_io.write_metrics(out / "metrics.json", result.metrics)
-    rec_io.write_samples(out / "samples.csv", rec)
-    rec_io.write_trajectories(out / "trajectories.csv", rec, dt)
+    rec_io.write_samples(out / "samples.csv", rec, fld.georef)
+    rec_io.write_trajectories(out / "trajectories.csv", rec, dt, fld.georef)
     truth = fld.log10(floor)
     final = result.reconstruction_log10
-    rec_io.write_reconstruction(out / "reconstruction.nc", fld.grid, final, truth, floor)
+    rec_io.write_reconstruction(out / "reconstruction.nc", fld.grid, final, truth, floor, fld.georef)
+    write_contours(out / "contours.geojson", final, fld.grid, scn.levels, georef=fld.georef,
+                   properties={"source": "reconstruction", "sim_s": rec.done * dt})
     times, f1 = f1_timeseries(rec, fld, scn)
     write_f1_over_time(out / "f1_over_time.csv", times, f1)
     _figures(figs, result, truth, final, times, f1)
@@ -169,13 +172,16 @@ def animate_folder(folder: Path, out: Path | None = None, frames: int = 60) -> P
             raise InputError("results folder", str(folder), f"a folder written by nbtrack run (no {name})")
     scn = load(folder / "config.toml")
     with xr.open_dataset(folder / "reconstruction.nc") as ds:
-        x, y = ds["x"].values, ds["y"].values
+        origin = ds["crs"].attrs if "crs" in ds else {}
+        x = ds["x"].values - float(origin.get("nbtrack_x_origin", 0.0))
+        y = ds["y"].values - float(origin.get("nbtrack_y_origin", 0.0))
         truth = np.log10(np.maximum(ds["concentration"].values, scn.sampling.floor))
     grid = Grid(float(x[0]), float(y[0]), float(x[1] - x[0]), len(x), len(y))
     traj = np.loadtxt(folder / "trajectories.csv", delimiter=",", skiprows=1, ndmin=2)
     n = len(scn.vehicles)
     traj = traj.reshape(-1, n, traj.shape[1])
-    smp = np.loadtxt(folder / "samples.csv", delimiter=",", skiprows=1, ndmin=2).reshape(-1, 7)
+    smp = np.loadtxt(folder / "samples.csv", delimiter=",", skiprows=1, ndmin=2)
+    smp = smp.reshape(-1, smp.shape[1] if smp.size else 7)
     out = Path(out) if out is not None else folder / "animation.gif"
     return plots.animate(out, grid, truth, np.log10(scn.sampling.floor), scn.levels, traj[:, 0, 0],
                          traj[:, :, 2:4], traj[:, :, 8:10], smp[:, 0], smp[:, 1].astype(int), smp[:, 2:4],
