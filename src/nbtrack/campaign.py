@@ -38,7 +38,7 @@ import tomllib
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Annotated, Any, Callable
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
@@ -51,16 +51,25 @@ TABLE = "results.csv"
 PARAM_COLUMNS = ("run_id", "scenario", "strategy", "seed", "status", "error", "folder")
 
 
+#: Limits of a sweep (docs/robustness.md): seeds, values per varied field and runs in all.
+MAX_SEEDS = 10_000
+MAX_RUNS = 10_000
+
+
 class SweepFile(BaseModel):
-    """A validated sweep file (see the module docstring)."""
+    """A validated sweep file (see the module docstring); strict types, sizes checked before use."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
-    name: str = Field(default="sweep", description="campaign name (default output folder campaigns/NAME)")
-    scenarios: tuple[str, ...] = Field(default=("paper",), min_length=1,
-                                       description='"paper" or scenario TOML files')
-    strategies: tuple[str, ...] = Field(default=("paper",), min_length=1, description="sampling strategies")
-    seeds: tuple[int, ...] | int = Field(default=(1,), description="seeds, or a count n meaning 1..n")
+    name: str = Field(default="sweep", pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$",
+                      description="campaign name (default output folder campaigns/NAME): letters, digits, "
+                      "'.', '_', '-', not starting with '.'")
+    scenarios: tuple[Annotated[str, Field(min_length=1, max_length=4096)], ...] = Field(
+        default=("paper",), min_length=1, max_length=100, description='"paper" or scenario TOML files')
+    strategies: tuple[str, ...] = Field(default=("paper",), min_length=1, max_length=100,
+                                        description="sampling strategies")
+    seeds: tuple[int, ...] | int = Field(default=(1,), description=f"seeds, or a count n meaning 1..n "
+                                         f"(at most {MAX_SEEDS})")
     set: dict[str, Any] = Field(default_factory=dict, description="dotted scenario fields set in every run")
     vary: dict[str, tuple[Any, ...]] = Field(default_factory=dict,
                                              description="dotted scenario field -> values to sweep")
@@ -68,10 +77,23 @@ class SweepFile(BaseModel):
     @field_validator("seeds")
     @classmethod
     def _seeds(cls, v):
+        if (v if isinstance(v, int) else len(v)) > MAX_SEEDS:
+            raise ValueError(f"at most {MAX_SEEDS} seeds")
         seeds = tuple(range(1, v + 1)) if isinstance(v, int) else tuple(v)
         if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
             raise ValueError("a count >= 1 or a list of distinct seeds >= 0")
         return seeds
+
+    @field_validator("set", "vary")
+    @classmethod
+    def _dotted_keys(cls, v):
+        bad = [k for k in v if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*", k)]
+        if bad:
+            raise ValueError(f"dotted scenario field names like \"control.horizon\" (not {bad[:3]})")
+        nested = [k for k, value in v.items() if isinstance(value, dict)]
+        if nested:
+            raise ValueError(f"one value per dotted field, not a table (write \"{nested[0]}.FIELD\" = value)")
+        return v
 
     @field_validator("strategies")
     @classmethod
@@ -91,6 +113,14 @@ class SweepFile(BaseModel):
             raise ValueError(f"at least one value per key (empty: {empty})")
         return v
 
+    @property
+    def n_runs(self) -> int:
+        """Runs of the cross product (without building it)."""
+        n = len(self.scenarios) * len(self.strategies) * len(self.seeds)
+        for values in self.vary.values():
+            n *= len(values)
+        return n
+
 
 @dataclass(frozen=True)
 class RunSpec:
@@ -105,22 +135,32 @@ class RunSpec:
 # --- reading and planning -------------------------------------------------------------------
 def load_sweep(path: str | Path) -> SweepFile:
     """Read and validate a sweep TOML file; problems raise :class:`InputError` naming the field."""
+    from .config import as_tuples
+    from .scenario import read_text
+
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError("sweep file", str(path), f"a readable TOML file ({exc.strerror})") from None
+        data = tomllib.loads(read_text(path, "sweep file", "a TOML file"))
     except tomllib.TOMLDecodeError as exc:
         raise InputError("sweep file", str(path), f"valid TOML ({exc})") from None
+    seeds = data.get("seeds")
+    if isinstance(seeds, list) and len(seeds) > MAX_SEEDS:  # cheap checks first
+        raise InputError("seeds", f"{len(seeds)} seeds", f"at most {MAX_SEEDS} seeds", str(path))
+    data = {k: (v if k in ("set", "vary") else as_tuples(v)) for k, v in data.items()}
+    if isinstance(data.get("vary"), dict):
+        data["vary"] = {k: tuple(v) if isinstance(v, list) else v for k, v in data["vary"].items()}
     try:
-        return SweepFile.model_validate(data)
+        sweep = SweepFile.model_validate(data)
     except ValidationError as exc:
         first = exc.errors()[0]
-        field = ".".join(str(p) for p in first["loc"]) or "sweep"
+        field = str(first["loc"][0]) if first["loc"] else "sweep"  # a top-level field (unions add type names)
         allowed = first["msg"].removeprefix("Value error, ")
         if first["type"] == "extra_forbidden":
             allowed = f"a known sweep field ({', '.join(SweepFile.model_fields)})"
         raise InputError(field, first.get("input"), allowed, str(path)) from None
+    if sweep.n_runs > MAX_RUNS:
+        raise InputError("sweep", f"{sweep.n_runs} runs", f"at most {MAX_RUNS} runs in one campaign", str(path))
+    return sweep
 
 
 def set_dotted(data: dict, dotted: str, value) -> None:
