@@ -260,27 +260,104 @@ def _row(spec: RunSpec, status: str, error: str = "", metrics: dict | None = Non
 ROW = "row.json"
 
 
-def execute(spec: RunSpec) -> dict:
-    """Fly one run and write its folder; the table row. Never raises: a failure is a ``failed`` row.
+def execute(spec: RunSpec, plume: bytes | None = None) -> tuple[dict, bytes | None]:
+    """Fly one run on a worker; returns its table row and its results folder packed (tar.gz bytes).
 
-    The run's results folder appears complete or not at all (:mod:`nbtrack.sim.folder`); an
-    incomplete earlier try is replaced."""
+    Nothing is read from or written to a path the client knows: the run works in a private
+    temporary folder, the plume file (if the scenario has one) arrives as ``plume`` bytes, and the
+    results go back to the client, which unpacks them (:func:`unpack`). Never raises: a failure is
+    a ``failed`` row (with the traceback as ``traceback``) and no folder.
+    """
+    import tempfile
+
     from . import scenario as sc
+    from .plume import read_field
     from .sim import run
+
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="nbtrack-run-") as tmp:
+        try:
+            scn = sc.from_dict(spec.scenario)
+            field = None
+            if plume is not None:
+                src = Path(tmp) / ("plume" + Path(scn.plume).suffix)
+                src.write_bytes(plume)
+                field = read_field(src, **scn.plume_options.read_options())
+            out = Path(tmp) / "run"
+            run(scn, field, out=out, progress=False)
+            row, blob = _row(spec, "ok", metrics=json.loads((out / "metrics.json").read_text())), pack(out)
+        except Exception as exc:  # noqa: BLE001 -- a failed run is data, not the end of the campaign
+            row, blob = _row(spec, "failed", f"{type(exc).__name__}: {exc}"), None
+            row["traceback"] = traceback.format_exc()
+    row["campaign_wall_s"] = time.perf_counter() - start
+    return row, blob
+
+
+def pack(folder: Path) -> bytes:
+    """A results folder as tar.gz bytes (paths relative to it)."""
+    import io
+    import tarfile
+
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz", compresslevel=1) as tar:
+        for path in sorted(folder.rglob("*")):
+            tar.add(path, arcname=str(path.relative_to(folder)), recursive=False)
+    return buf.getvalue()
+
+
+def unpack(blob: bytes, folder: Path) -> Path:
+    """Write a packed results folder to ``folder`` (replacing an incomplete one) and check it."""
+    import io
+    import shutil
+    import tarfile
+
+    from .sim.folder import is_complete
+
+    tmp = folder.with_name(folder.name + ".unpacking")
+    shutil.rmtree(tmp, ignore_errors=True)
+    with tarfile.open(fileobj=io.BytesIO(blob), mode="r:gz") as tar:
+        tar.extractall(tmp, filter="data")
+    if not is_complete(tmp):
+        raise InputError("run results", str(folder), "a complete results folder (run.json and its files)")
+    if folder.exists():
+        shutil.rmtree(folder)
+    tmp.rename(folder)
+    return folder
+
+
+def record(spec: RunSpec, row: dict, blob: bytes | None) -> dict:
+    """On the client: put a finished run's results and its row (``row.json``; ``error.txt`` on failure)
+    into its folder under the campaign; returns the row for the table."""
     from .sim.recorder import write_metrics
 
     folder = Path(spec.folder)
-    start = time.perf_counter()
-    try:
-        run(sc.from_dict(spec.scenario), out=folder, progress=False, force=True)
-        row = _row(spec, "ok", metrics=json.loads((folder / "metrics.json").read_text()))
-    except Exception as exc:  # noqa: BLE001 -- a failed run is data, not the end of the campaign
+    trace = row.pop("traceback", "")
+    if blob is not None:
+        unpack(blob, folder)
+    else:
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "error.txt").write_text(traceback.format_exc())
-        row = _row(spec, "failed", f"{type(exc).__name__}: {exc}")
-    row["campaign_wall_s"] = time.perf_counter() - start
+        (folder / "error.txt").write_text(trace or row.get("error", ""))
     write_metrics(folder / ROW, row)
     return row
+
+
+def plume_bytes(spec: RunSpec) -> bytes | None:
+    """The bytes of a run's plume file, read on the client (None for the embedded plume).
+
+    Raises :class:`InputError` naming the file when it cannot be read."""
+    from .scenario import MAX_FILE_BYTES
+
+    source = spec.scenario.get("plume", "default")
+    if source == "default":
+        return None
+    path = Path(source)
+    try:
+        size = path.stat().st_size
+        if size > 50 * MAX_FILE_BYTES:
+            raise InputError("plume", source, "a plume file of at most 500 MB to send to the workers")
+        return path.read_bytes()
+    except OSError as exc:
+        raise InputError("plume", source, f"a readable plume file ({exc.strerror or exc})") from None
 
 
 def cached_row(spec: RunSpec) -> dict | None:
@@ -351,19 +428,34 @@ def sweep(specs: list[RunSpec], out: Path, *, workers: int = 1, scheduler: str |
 
 
 def _run_on_dask(todo: list[RunSpec], workers: int, scheduler: str | None, log):
-    """Submit every spec; yield ``(spec, row)`` as runs finish (a lost task becomes a failed row)."""
+    """Submit every spec with its plume's bytes; yield ``(spec, row)`` as runs finish and their
+    results are unpacked on the client (a lost task, an unreadable plume: a failed row)."""
     client, cluster = _client(workers, scheduler)  # a clear InputError when Dask is missing
     from dask.distributed import as_completed
 
     try:
-        futures = {client.submit(execute, spec, key=f"nbtrack-{spec.run_id}", pure=False): spec for spec in todo}
-        for i, fut in enumerate(as_completed(futures), 1):
+        futures, plumes, done = {}, {}, 0
+        for spec in todo:
+            try:
+                source = spec.scenario.get("plume", "default")
+                if source not in plumes:
+                    data = plume_bytes(spec)
+                    plumes[source] = None if data is None else client.scatter(data, broadcast=True)
+            except InputError as exc:
+                done += 1
+                row = record(spec, _row(spec, "failed", f"InputError: {exc}"), None)
+                log(f"[{done}/{len(todo)}] {spec.run_id}: failed ({row['error']})")
+                yield spec, row
+                continue
+            futures[client.submit(execute, spec, plumes[source], key=f"nbtrack-{spec.run_id}", pure=False)] = spec
+        for fut in as_completed(futures):
             spec = futures[fut]
             try:
-                row = fut.result()
+                row = record(spec, *fut.result())
             except Exception as exc:  # noqa: BLE001 -- e.g. a worker died
-                row = _row(spec, "failed", f"{type(exc).__name__}: {exc}")
-            log(f"[{i}/{len(todo)}] {spec.run_id}: {row['status']}"
+                row = record(spec, _row(spec, "failed", f"{type(exc).__name__}: {exc}"), None)
+            done += 1
+            log(f"[{done}/{len(todo)}] {spec.run_id}: {row['status']}"
                 + (f" ({row['error']})" if row["error"] else f" in {row.get('campaign_wall_s', math.nan):.0f} s"))
             yield spec, row
     finally:
