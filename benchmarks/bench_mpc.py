@@ -21,15 +21,19 @@ import time
 
 import numpy as np
 
+from nbtrack.config import Control
 from nbtrack.control import MPCParams
 from nbtrack.control.mpc import VehicleController
 from nbtrack.control.situations import KINDS, random_situation
-from nbtrack.control.tracking import build_tracking_model
 
 
 def _controller(params: MPCParams) -> VehicleController:
-    models = {n: build_tracking_model(n, params) for n in range(1, params.n_max + 1)}
-    return VehicleController(params, models)
+    return VehicleController(params)  # builds its models of sizes 1..n_max
+
+
+def _with(params: MPCParams, **control) -> MPCParams:
+    """``params`` with some control fields changed."""
+    return MPCParams(Control(**{**params.control.model_dump(), **control}), params.area, params.comm_range)
 
 
 def _stats(ms: list[float]) -> str:
@@ -54,7 +58,7 @@ def _subsystem_steps(st: np.ndarray, tg: np.ndarray, params: MPCParams) -> list[
 
     out = []
     for v in range(st.shape[0]):
-        order = np.sort(select_subsystem(v, st[:, :2], params.comm_range, params.n_max))
+        order = np.sort(select_subsystem(v, st[:, :2], params.comm_range, params.control.n_max))
         out.append((v, st[order], tg[order], int(np.searchsorted(order, v))))
     return out
 
@@ -65,7 +69,7 @@ def time_recorded(label: str, record: list[tuple], params: MPCParams, formulatio
     with both formulations, the ratios."""
     times: dict[str, list[float]] = {}
     for f in formulations:
-        prm = MPCParams(**{**params.__dict__, "formulation": f})
+        prm = _with(params, formulation=f)
         ctrls = {v: _controller(prm) for v in sorted({call[0] for call in record})}
         times[f] = []
         for v, st, tg, own in record:
@@ -85,9 +89,10 @@ def time_recorded(label: str, record: list[tuple], params: MPCParams, formulatio
 def closed_loop(steps: int, params: MPCParams, formulations: list[str]) -> None:
     """Fly the orbit scenario with the first formulation, record every vehicle's
     subsystem per step, then time each formulation on the recorded steps."""
-    from nbtrack.control import DistributedMPC, double_integrator_step, polygonal_norm
+    from nbtrack.control import DistributedMPC, polygonal_norm
+    from nbtrack.plant import step as double_integrator_step
 
-    fly = MPCParams(**{**params.__dict__, "formulation": formulations[0]})
+    fly = _with(params, formulation=formulations[0])
     mpc = DistributedMPC(fly)
     st = np.array([[3800.0, 5000, 0, 0], [6200, 5000, 0, 0], [5000, 7400, 0, 0]])
     record = []
@@ -97,8 +102,8 @@ def closed_loop(steps: int, params: MPCParams, formulations: list[str]) -> None:
         record += _subsystem_steps(st, tg, fly)
         u, infos = mpc.step(st, tg)
         coupled += sum(i.n_binaries > 0 for i in infos)
-        st = double_integrator_step(st, u, fly.T_s)
-        d = [polygonal_norm(st[i, :2] - st[j, :2], fly.n_gamma) for i, j in ((0, 1), (0, 2), (1, 2))]
+        st = double_integrator_step(st, u, fly.control.sample_time)
+        d = [polygonal_norm(st[i, :2] - st[j, :2], fly.control.n_gamma) for i, j in ((0, 1), (0, 2), (1, 2))]
         dmin, dmax = min(dmin, min(d)), max(dmax, max(d))
     print(f"closed loop, orbit scenario, {steps} steps x 3 vehicles, flown with "
           f"{formulations[0]}: polygonal pair distance {dmin:.1f}..{dmax:.1f} m, "
@@ -137,13 +142,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mission-minutes", type=float, default=0.0, metavar="MIN",
                     help="also time the formulations on the paper scenario's first MIN minutes of steps")
     args = ap.parse_args(argv)
-    base = MPCParams(n_gamma=args.n_gamma, time_limit_s=10.0)
+    # the old controller defaults, as before (faces at d_com, d_col at the steps only)
+    base = MPCParams(Control(n_gamma=args.n_gamma, time_limit=10.0, com_polygon="paper",
+                             collision_margin="none"))
     if args.mission_minutes > 0:
         mission_replay(args.mission_minutes, args.formulations)
     if args.closed_loop:
         fl = list(reversed(args.formulations)) if len(args.formulations) == 2 else args.formulations
         closed_loop(args.closed_loop, base, fl)
-    print(f"3 vehicles, n_gamma = {base.n_gamma}, N = {base.N}, {args.states} states per kind "
+    print(f"3 vehicles, n_gamma = {base.control.n_gamma}, N = {base.control.horizon}, {args.states} states per kind "
           f"after {max(args.warmup, 1)} untimed per kind, HiGHS single-threaded; ms per step (median p95 max)")
     print(f"{'kind':15s} {'form':6s} {'median':>8s} {'p95':>8s} {'max':>8s}  binaries  status")
     for kind in KINDS if args.states > 0 else ():
@@ -152,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         times: dict[str, list[float]] = {}
         objs: dict[str, list[float]] = {}
         for form in args.formulations:
-            ctrl = _controller(MPCParams(**{**base.__dict__, "formulation": form}))
+            ctrl = _controller(_with(base, formulation=form))
             warm = np.random.default_rng(99)  # other states: the lazily made models built
             for kind_w in KINDS * max(args.warmup, 1):
                 ctrl.control(*random_situation(kind_w, warm, base))

@@ -2,13 +2,13 @@
 
 import numpy as np
 
-from nbtrack.control.highs import _new_highs, run_within
+from nbtrack.control.highs import new_highs, run_within
 
 
 def test_time_limit_is_per_run_not_cumulative():
     # HiGHS accumulates run time over all runs of an instance; run_within must give each run
     # its own budget: after a run that used more time than the limit, the next still solves.
-    h = _new_highs(time_limit_s=0.05, mip_rel_gap=0.0)
+    h = new_highs(time_limit_s=0.05, mip_rel_gap=0.0)
     n = 300
     rng = np.random.default_rng(0)
     h.addVars(n, np.zeros(n), np.ones(n))

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from nbtrack import metrics
-from nbtrack.control import DistributedMPC, MPCParams, double_integrator_step
-from nbtrack.control.params import between_steps_d_col
+from nbtrack.config import Control, between_steps_d_col
+from nbtrack.control import DistributedMPC, MPCParams
+from nbtrack.plant import step as double_integrator_step
 
 
 def closed_loop_min_distance(params: MPCParams, states, targets, steps=40) -> float:
@@ -13,8 +14,9 @@ def closed_loop_min_distance(params: MPCParams, states, targets, steps=40) -> fl
     low = np.inf
     for _ in range(steps):
         u, _ = mpc.step(states, targets)
-        low = min(low, metrics.min_distance_between_steps(states[:, :2], states[:, 2:], u, params.T_s, 50))
-        states = double_integrator_step(states, u, params.T_s)
+        T = params.control.sample_time
+        low = min(low, metrics.min_distance_between_steps(states[:, :2], states[:, 2:], u, T, 50))
+        states = double_integrator_step(states, u, T)
     return low
 
 
@@ -25,5 +27,8 @@ def test_crossing_vehicles_keep_d_col_between_steps(offset):
     targets = np.array([[400.0, offset], [-300.0, 0.0]])
     d = between_steps_d_col(20.0, 10.0, 3.0, 1.0)
     assert d == pytest.approx(np.hypot(20, 10) + 0.75)
-    low = closed_loop_min_distance(MPCParams(d_col=d, formulation="fast"), states, targets)
+    # the scenario's default: the MILP keeps the between-steps margin d at the steps
+    params = MPCParams(Control(formulation="fast", collision_margin="between-steps", d_col=20.0))
+    assert params.control.d_col_at_steps == pytest.approx(d)
+    low = closed_loop_min_distance(params, states, targets)
     assert low >= 20.0 - 1e-6

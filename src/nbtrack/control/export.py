@@ -3,9 +3,14 @@
 The step is described by a mapping like the STATE.json file::
 
     {"vehicles": [{"x": .., "y": .., "vx": .., "vy": .., "target": [xs, ys]}, ...],
-     "params": {"n_gamma": 8, ...}}        # optional MPCParams overrides
+     "params": {"n_gamma": 8, "formulation": "paper", ..., "comm_range": 4000.0}}
 
-The controlled vehicle comes first. Parameter overrides may also be given at the top level.
+The controlled vehicle comes first. ``params`` are optional overrides of the scenario's
+``[control]`` section, by its field names (:class:`nbtrack.config.Control`: ``horizon``,
+``sample_time``, ``time_limit``, ``formulation``, ``com_polygon``, ``collision_margin``, ...),
+plus an optional ``comm_range`` (m); the defaults are the scenario's (formulation "fast", the
+inscribed d_com polygon, the between-steps collision margin) on the default 10 km x 10 km work
+area. Overrides may also be given at the top level.
 """
 
 from __future__ import annotations
@@ -16,9 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .formulation import make_formulation
+from .formulation import Models, make_formulation
 from .params import MPCParams
-from .tracking import build_tracking_model
 
 
 def parse_state(doc: object, source: str | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -54,12 +58,12 @@ def export_step(doc: dict, out: str | Path, formulation: str | None = None,
     st, tg, overrides = parse_state(doc, source)
     if formulation is not None:
         overrides["formulation"] = formulation
-    params = MPCParams.from_dict(overrides, source)
-    model = build_tracking_model(st.shape[0], params)
-    form = make_formulation(model, params)
+    params = MPCParams.from_overrides(overrides, source=source)
+    n = st.shape[0]
+    form = make_formulation(Models.build(params, sizes=(1, n)), n)
     res = form.write(str(out), st, tg)
     return {"status": res.status, "objective": res.objective if res.has_solution else None,
-            "formulation": params.formulation, "n_vehicles": int(st.shape[0]),
+            "formulation": params.control.formulation, "n_vehicles": int(st.shape[0]),
             "n_binaries": int(form.n_binaries), "solve_time_s": res.time_s, "out": str(out)}
 
 

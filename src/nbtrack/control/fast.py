@@ -3,7 +3,7 @@
 It solves the same problem as the paper's formulation (same optimum, up to the paper's
 epsilon in eqs. 6, 10, 12) with far fewer binaries:
 
-1. **One-sided implications** (:func:`~nbtrack.control.tracking.build_mld` with
+1. **One-sided implications** (:func:`~nbtrack.control.subsystem.build_mld` with
    ``one_sided=True``): only the direction of each Big-M implication that the penalties
    need is kept (eqs. 5, 10, 12).
 2. **Reachability**: from the initial state, each vehicle's position at step k lies in
@@ -27,16 +27,22 @@ epsilon in eqs. 6, 10, 12) with far fewer binaries:
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, fields
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
 
+from .backend import SolveResult, persistent_model, solve_once, write_mps
 from .cftoc import MILPArrays
-from .highs import _STATUS, HighsSolver, SolveResult, run_within, solve_once
+from .highs import HighsSolver
 from .params import MPCParams
-from .tracking import Layout, Plan, TrackingModel, build_tracking_model, directions, pairs
+from .subsystem import Layout, Plan, SubsystemModel, build_subsystem_model, directions, pairs
+
+if TYPE_CHECKING:
+    from .formulation import Models, SolverState
 
 _SAFETY = 1e-6  # m added to the reach bounds against round-off
 
@@ -44,13 +50,14 @@ _SAFETY = 1e-6  # m added to the reach bounds against round-off
 @lru_cache(maxsize=16)
 def _reach_constants(params: MPCParams) -> tuple:
     """What :func:`reach_bounds` needs that depends on the parameters only."""
-    p = params
+    p, a = params.control, params.area
     s, c = directions(p.n_gamma)
-    k = np.arange(p.N, dtype=float)
-    r1 = 0.5 * p.a_max * p.T_s ** 2 * k ** 2                   # (N,)
-    box_lo = np.minimum(s * p.xmin, s * p.xmax) + np.minimum(c * p.ymin, c * p.ymax)
-    box_hi = np.maximum(s * p.xmin, s * p.xmax) + np.maximum(c * p.ymin, c * p.ymax)
-    return s, c, k * p.T_s, r1[:, None, None], box_lo, box_hi, k * p.T_s * p.a_max
+    k = np.arange(p.horizon, dtype=float)
+    T = p.sample_time
+    r1 = 0.5 * p.a_max * T ** 2 * k ** 2                       # (N,)
+    box_lo = np.minimum(s * a.xmin, s * a.xmax) + np.minimum(c * a.ymin, c * a.ymax)
+    box_hi = np.maximum(s * a.xmin, s * a.xmax) + np.maximum(c * a.ymin, c * a.ymax)
+    return s, c, k * T, r1[:, None, None], box_lo, box_hi, k * T * p.a_max
 
 
 def reach_bounds(states: np.ndarray, params: MPCParams) -> tuple[np.ndarray, np.ndarray]:
@@ -61,10 +68,10 @@ def reach_bounds(states: np.ndarray, params: MPCParams) -> tuple[np.ndarray, np.
     ``|v^j| <= min(v_max, |v0| + j T a_max)`` for j >= 1 (speed). For k >= 1 also the work
     area. All three hold for every feasible plan, so the bounds are valid.
     """
-    p = params
-    s, c, kT, r1, box_lo, box_hi, jTa = _reach_constants(p)
+    p = params.control
+    s, c, kT, r1, box_lo, box_hi, jTa = _reach_constants(params)
     st = np.asarray(states, dtype=float).reshape(-1, 4)
-    T = p.T_s
+    T = p.sample_time
     p0 = st[:, 0:1] * s + st[:, 1:2] * c                        # (n, g)
     v0 = st[:, 2:3] * s + st[:, 3:4] * c
     spd0 = np.hypot(st[:, 2], st[:, 3])                          # (n,)
@@ -129,7 +136,8 @@ def prune(states: np.ndarray, params: MPCParams) -> Pruning:
     are fixed so, b_col = 1 (eq. 12 forces it).
     """
     L, U = pair_bounds(states, params)
-    dc, dl, e = params.d_com_face, params.d_col, params.eps
+    p = params.control
+    dc, dl, e = p.d_com_face, p.d_col_at_steps, p.eps
     com_one = L > dc
     com_keep = (U > dc) & ~com_one
     maybe = ~np.any(L >= dl + e, axis=2)                       # (N, P) collision possible
@@ -145,8 +153,9 @@ class FastTemplate:
 
     def __init__(self, n: int, params: MPCParams):
         self.n, self.params = n, params
-        self.model: TrackingModel = build_tracking_model(n, params, one_sided=True)
-        m, lay, ng, N = self.model.milp, Layout(n, params.n_gamma), params.n_gamma, params.N
+        self.model: SubsystemModel = build_subsystem_model(n, params, one_sided=True)
+        ng, N = params.control.n_gamma, params.control.horizon
+        m, lay = self.model.milp, Layout(n, ng)
         P = lay.n_pairs
         self.A = sp.csr_array(m.A)
         self.A.sort_indices()
@@ -174,10 +183,10 @@ class FastTemplate:
 
     def reduced(self, pr: Pruning) -> tuple[MILPArrays, np.ndarray]:
         """The step's MILP with fixed binaries removed and tight Big-M; and its columns."""
-        p, m = self.params, self.model.milp
+        p, m = self.params.control, self.model.milp
         data = self.A.data.copy()
         data[self.com_pos] = -(pr.U - p.d_com_face)             # eq. 5 with M = U - d_com
-        data[self.colg_pos] = (pr.L - p.d_col) - p.eps          # eq. 10 with m = L - d_col
+        data[self.colg_pos] = (pr.L - p.d_col_at_steps) - p.eps  # eq. 10 with m = L - d_col
         row_ub = m.row_ub.copy()
         row_ub[self.sum_rows] -= pr.colg_one.sum(axis=2)        # fixed ones leave eq. 12
         keep_col = ~self.binary
@@ -199,17 +208,18 @@ class FastTemplate:
         return red, cols
 
 
-def implied_plan(model: TrackingModel, sol: np.ndarray) -> Plan:
+def implied_plan(model: SubsystemModel, sol: np.ndarray) -> Plan:
     """A :class:`Plan` whose binaries are the values eqs. 4, 7, 8 imply for its positions."""
     plan = model.decode(sol)
-    s, c = directions(model.params.n_gamma)
+    p = model.params.control
+    s, c = directions(p.n_gamma)
     ii = [i for i, _ in pairs(model.n)]
     jj = [j for _, j in pairs(model.n)]
     w = plan.states[:-1, ii, :2] - plan.states[:-1, jj, :2]     # (N, P, 2)
     proj = w[..., :1] * s + w[..., 1:2] * c
-    half = 0.5 * model.params.eps  # the eps band separates the two cases (round-off aside)
-    b_com = (proj - model.params.d_com_face > half).astype(float)
-    b_colg = (proj - model.params.d_col < half).astype(float)
+    half = 0.5 * p.eps  # the eps band separates the two cases (round-off aside)
+    b_com = (proj - p.d_com_face > half).astype(float)
+    b_colg = (proj - p.d_col_at_steps < half).astype(float)
     return Plan(plan.states, plan.inputs, plan.d, b_com, b_colg, b_colg.min(axis=2))
 
 
@@ -219,35 +229,39 @@ class FastFormulation:
     ``decompose=False`` always solves the whole subsystem (its objective is then the
     paper's optimum); with ``decompose=True`` the objective covers only the controlled
     vehicle's component. ``max_nodes`` bounds the own branch and bound before HiGHS's MIP
-    solver takes over. ``solvers`` holds the persistent LP of each size (keyed by the
-    number of vehicles; 1 is the own LP); one vehicle's formulations of every subsystem
-    size may share it, so each LP keeps the basis of that vehicle's last step of its size.
+    solver takes over. ``models`` holds the one-vehicle model and the templates of every size
+    (:meth:`Models.build <nbtrack.control.formulation.Models.build>` with ``fast``); ``state``
+    holds the vehicle's persistent LPs (the own LP and one relaxed LP per size): one vehicle's
+    formulations of every subsystem size share it, so each LP keeps the basis of that
+    vehicle's last step of its size.
     """
 
-    def __init__(self, model: TrackingModel, params: MPCParams, decompose: bool = True,
-                 templates: dict[int, FastTemplate] | None = None, max_nodes: int = 400,
-                 solvers: dict | None = None):
-        self.params, self.n, self.decompose, self.max_nodes = params, model.n, decompose, max_nodes
-        self._templates = {} if templates is None else templates
-        self._solvers = {} if solvers is None else solvers
-        self._one = build_tracking_model(1, params) if model.n > 1 else model
+    def __init__(self, models: "Models", n: int, decompose: bool = True, max_nodes: int = 400,
+                 state: "SolverState | None" = None):
+        from .formulation import SolverState
+
+        self.params, self.n, self.decompose, self.max_nodes = models.params, n, decompose, max_nodes
+        self._models = models
+        self._state = SolverState() if state is None else state
+        self._one = models.model(1)
         self.n_binaries = 0
         self.last_plan: Plan | None = None
         self.last_vehicles: tuple[int, ...] = ()
         self.last_path = ""
 
     def _template(self, n: int) -> FastTemplate:
-        if n not in self._templates:
-            self._templates[n] = FastTemplate(n, self.params)
-        return self._templates[n]
+        return self._models.template(n)
 
     def _lp(self, n: int):
         """The persistent LP of ``n`` vehicles: the own HiGHS LP for 1, else a :class:`RelaxedLP`."""
-        if n not in self._solvers:
-            p = self.params
-            self._solvers[n] = (HighsSolver(self._one.milp, p.time_limit_s, p.mip_rel_gap) if n == 1
-                                else RelaxedLP(self._template(n), p))
-        return self._solvers[n]
+        st, p = self._state, self.params.control
+        if n == 1:
+            if st.own_lp is None:
+                st.own_lp = HighsSolver(self._one.milp, p.time_limit, p.mip_rel_gap)
+            return st.own_lp
+        if n not in st.relaxed:
+            st.relaxed[n] = RelaxedLP(self._template(n), self.params)
+        return st.relaxed[n]
 
     def _component(self, pr: Pruning, own: int) -> list[int]:
         """Vehicles coupled to ``own`` through free binaries (sorted)."""
@@ -267,14 +281,14 @@ class FastFormulation:
         projections within D + R_i + R_j, and one of at least D cos(pi/n_gamma) - R_i - R_j."""
         if not self.decompose:
             return False
-        p = self.params
-        T, a, vm = p.T_s, p.a_max, p.v_max
+        p = self.params.control
+        T, a, vm, N = p.sample_time, p.a_max, p.v_max, p.horizon
         cosg = float(np.cos(np.pi / p.n_gamma))
 
         def radius(v: int) -> float:
             s0 = float(np.hypot(st[v, 2], st[v, 3]))
-            steps = [s0] + [min(vm, s0 + j * T * a) for j in range(1, p.N - 1)]
-            return T * sum(steps) + (p.N - 1) * 0.5 * T * T * a + _SAFETY
+            steps = [s0] + [min(vm, s0 + j * T * a) for j in range(1, N - 1)]
+            return T * sum(steps) + (N - 1) * 0.5 * T * T * a + _SAFETY
 
         r_own = radius(own)
         for j in range(self.n):
@@ -282,14 +296,12 @@ class FastFormulation:
                 continue
             d = float(np.hypot(st[own, 0] - st[j, 0], st[own, 1] - st[j, 1]))
             r = r_own + radius(j)
-            if not (d * cosg - r >= p.d_col + p.eps and d + r <= p.d_com_face):
+            if not (d * cosg - r >= p.d_col_at_steps + p.eps and d + r <= p.d_com_face):
                 return False
         return True
 
     def solve(self, states, targets, own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
         """Solve the step; returns the result and vehicle ``own``'s inputs (N, 2)."""
-        import time
-
         t0 = time.perf_counter()
         st = np.asarray(states, dtype=float).reshape(-1, 4)
         tg = np.asarray(targets, dtype=float).reshape(-1, 2)
@@ -324,22 +336,20 @@ class FastFormulation:
     def _solve_coupled(self, st, tg, own: int, pr: Pruning, vehicles: list[int],
                        t0: float) -> tuple[SolveResult, np.ndarray | None]:
         """Branch and bound on the persistent relaxed LP; HiGHS MIP past the node limit."""
-        import time
-
         m = len(vehicles)
         tpl, lp = self._template(m), self._lp(m)
         x0 = tpl.model.initial_state(st, tg)
         lb, ub = lp.setup(x0, pr)
         self.n_binaries = int(np.count_nonzero(ub > lb))
         self.last_vehicles = tuple(vehicles)
-        deadline = t0 + self.params.time_limit_s
+        deadline = t0 + self.params.control.time_limit
         status, obj, x, nodes = lp.branch_and_bound(lb, ub, deadline, self.max_nodes)
         self.last_path = f"bnb {nodes} nodes"
         if status == "node_limit" or status.startswith("lp "):
             red, cols = tpl.reduced(pr)
             flb, fub = tpl.model.milp.bounds_for(x0)
             left = max(deadline - time.perf_counter(), 1e-3)
-            res = solve_once(red, flb[cols], fub[cols], left, self.params.mip_rel_gap)
+            res = solve_once(red, flb[cols], fub[cols], left, self.params.control.mip_rel_gap)
             self.last_path += " + highs mip"
             status, obj, nodes = res.status, res.objective, nodes + res.nodes
             x = None
@@ -363,22 +373,13 @@ class FastFormulation:
             self.decompose = keep
         if self.n == 1:
             milp = self._one.milp
-            _write_milp(milp, path, milp.bounds_for(self._one.initial_state(st, tg)))
+            write_mps(milp, path, *milp.bounds_for(self._one.initial_state(st, tg)))
             return res
         tpl = self._template(self.n)
         red, cols = tpl.reduced(prune(st, self.params))
         flb, fub = tpl.model.milp.bounds_for(tpl.model.initial_state(st, tg))
-        _write_milp(red, path, (flb[cols], fub[cols]))
+        write_mps(red, path, flb[cols], fub[cols])
         return res
-
-
-def _write_milp(milp: MILPArrays, path: str, bounds=None) -> None:
-    from .highs import _new_highs, _pass
-
-    h = _new_highs(1.0, 1e-7)
-    lb, ub = (milp.col_lb, milp.col_ub) if bounds is None else bounds
-    _pass(h, milp, lb, ub)
-    h.writeModel(str(path))
 
 
 _INT_TOL = 1e-6
@@ -388,14 +389,11 @@ class RelaxedLP:
     """The one-sided template of one size as a persistent continuous HiGHS LP."""
 
     def __init__(self, tpl: FastTemplate, params: MPCParams):
-        from .highs import _new_highs, _pass
-
         self.tpl, self.params = tpl, params
         m = tpl.model.milp
         self.m = m
-        self._h = _new_highs(params.time_limit_s, 0.0)
-        _pass(self._h, MILPArrays(**{**m.__dict__, "integrality": np.zeros_like(m.integrality)}),
-              m.col_lb, m.col_ub)
+        self._time_limit = params.control.time_limit
+        self._h = persistent_model(m, time_limit_s=self._time_limit, mip_rel_gap=0.0, relax=True)
         self._bin = np.flatnonzero(m.integrality).astype(np.int32)
         if not np.array_equal(self._bin, np.sort(m.d_cols.ravel())):  # step by step, for the branching
             raise AssertionError("the binaries of the template must be its d_cols, laid out by step")
@@ -412,15 +410,15 @@ class RelaxedLP:
     def setup(self, x0: np.ndarray, pr: Pruning) -> tuple[np.ndarray, np.ndarray]:
         """Load one step: x^0, fixed binaries, tight Big-M, eq. 12 rows; returns the
         binaries' bounds (lb, ub over ``self._bin``)."""
-        p, tpl, h = self.params, self.tpl, self._h
-        h.changeColsBounds(len(self._x0), self._x0, x0, x0)
+        p, tpl, h = self.params.control, self.tpl, self._h
+        h.change_col_bounds(self._x0, x0, x0)
         # every coefficient follows the reach bounds (valid for fixed binaries too); only
         # those that differ from the model's are passed (most stay 0 or -eps step after step)
         vals = np.concatenate([-np.maximum(pr.U - p.d_com_face, 0.0).ravel(),
-                               (np.minimum(pr.L - p.d_col, 0.0) - p.eps).ravel()])
+                               (np.minimum(pr.L - p.d_col_at_steps, 0.0) - p.eps).ravel()])
         for i in np.flatnonzero(vals != self._coef_now):
             r, c = self._coef[i]
-            h.changeCoeff(r, c, float(vals[i]))
+            h.change_coeff(r, c, float(vals[i]))
         self._coef_now = vals
         lb = np.zeros(self.m.n_cols)
         ub = np.zeros(self.m.n_cols)
@@ -435,7 +433,7 @@ class RelaxedLP:
         rub = np.where(maybe, p.n_gamma - 1.0, np.inf)
         diff = np.flatnonzero(rub != self._sum_ub)  # only what changed: a bound change costs HiGHS
         if diff.size:
-            h.changeRowsBounds(len(diff), self._sum_rows[diff], np.full(len(diff), -np.inf), rub[diff])
+            h.change_row_bounds(self._sum_rows[diff], np.full(len(diff), -np.inf), rub[diff])
             self._sum_ub = rub
         return lb[self._bin], ub[self._bin]
 
@@ -444,13 +442,13 @@ class RelaxedLP:
         h = self._h
         diff = np.flatnonzero((lb != self._bin_lb) | (ub != self._bin_ub))
         if diff.size:
-            h.changeColsBounds(len(diff), self._bin[diff], lb[diff], ub[diff])
+            h.change_col_bounds(self._bin[diff], lb[diff], ub[diff])
             self._bin_lb, self._bin_ub = lb.copy(), ub.copy()
-        run_within(h, self.params.time_limit_s)
-        status = _STATUS.get(h.getModelStatus(), "error")
+        h.run(self._time_limit)
+        status = h.status()
         if status != "optimal":
             return status, float("nan"), None
-        return status, float(h.getInfo().objective_function_value), np.array(h.getSolution().col_value)
+        return status, h.objective(), h.solution()
 
     def heuristic(self, x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Binary bounds of one integral guess from a relaxed solution ``x``: every possible
@@ -459,7 +457,7 @@ class RelaxedLP:
         tpl, pos = self.tpl, self._pos
         lbh, ubh = lb.copy(), ub.copy()
         xs = x[tpl.model.milp.x_cols]                           # (N+1, nx)
-        s, c = directions(self.params.n_gamma)
+        s, c = directions(self.params.control.n_gamma)
         free = ub > lb
         for k, q in zip(*np.nonzero(tpl.col_cols >= 0)):
             jc = pos[tpl.col_cols[k, q]]
@@ -488,9 +486,7 @@ class RelaxedLP:
         Returns (status, objective, x, nodes); status "optimal", "infeasible",
         "node_limit" or "time_limit" (the last two with the incumbent, if any).
         """
-        import time
-
-        gap = self.params.mip_rel_gap
+        gap = self.params.control.mip_rel_gap
         best, best_x, nodes = np.inf, None, 0
         stack = [(-np.inf, lb0, ub0)]
         while stack:

@@ -1,22 +1,86 @@
-"""Formulations of one controller step: how a subsystem's MILP is built and solved.
+"""Formulations of one controller step: how a subsystem's MILP is built and solved, the models
+they share and the solver state a vehicle keeps.
 
 ``"paper"``: the paper's model (eqs. 2-13) built once per subsystem size and kept in one
 persistent HiGHS model; per step only the initial-state bounds change.
 ``"fast"``: an exact reformulation with the same optimum (:mod:`nbtrack.control.fast`).
-Both return the solver's :class:`~nbtrack.control.highs.SolveResult` and the own
+Both return the solver's :class:`~nbtrack.control.backend.SolveResult` and the own
 vehicle's planned inputs (N, 2), and keep the last decoded :class:`Plan` for inspection.
+
+:class:`Models` holds what is built once per :class:`~nbtrack.control.mpc.DistributedMPC` and
+shared read-only by its controllers: the paper-form model of every subsystem size 1..n_max and,
+for "fast", the one-sided template of every size 2..n_max. :class:`SolverState` holds one
+vehicle's persistent solvers, shared by its formulations of every size.
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Mapping, Protocol
 
 import numpy as np
 
 from ..errors import InputError
-from .highs import HighsSolver, SolveResult
+from .backend import SolveResult
+from .highs import HighsSolver
 from .params import MPCParams
-from .tracking import Plan, TrackingModel
+from .subsystem import Plan, SubsystemModel, build_subsystem_model
+
+if TYPE_CHECKING:
+    from .fast import FastTemplate, RelaxedLP
+
+
+@dataclass(frozen=True)
+class Models:
+    """The models of one controller configuration, built once (SPEC decision 6).
+
+    ``subsystem[n]``: the paper-form :class:`SubsystemModel` of n vehicles;
+    ``templates[n]``: the fast formulation's one-sided template of n >= 2 vehicles (empty for
+    "paper"). Both are read-only mappings.
+    """
+
+    params: MPCParams
+    subsystem: Mapping[int, SubsystemModel]
+    templates: Mapping[int, "FastTemplate"]
+
+    @classmethod
+    def build(cls, params: MPCParams, sizes=None, fast: bool | None = None) -> "Models":
+        """The models of ``sizes`` (default 1..n_max); the fast templates too when ``fast``
+        (default: when ``params.control.formulation`` is "fast")."""
+        sizes = tuple(range(1, params.control.n_max + 1)) if sizes is None else tuple(sorted(set(sizes)))
+        subsystem = {n: build_subsystem_model(n, params) for n in sizes}
+        templates = {}
+        if params.control.formulation == "fast" if fast is None else fast:
+            from .fast import FastTemplate
+
+            templates = {n: FastTemplate(n, params) for n in sizes if n >= 2}
+        return cls(params, MappingProxyType(subsystem), MappingProxyType(templates))
+
+    def model(self, n: int) -> SubsystemModel:
+        """The paper-form model of ``n`` vehicles."""
+        if n not in self.subsystem:
+            raise InputError("subsystem size", n, f"one of the built sizes {sorted(self.subsystem)}")
+        return self.subsystem[n]
+
+    def template(self, n: int) -> "FastTemplate":
+        """The one-sided template of ``n`` >= 2 vehicles."""
+        if n not in self.templates:
+            raise InputError("subsystem size", n, f"one of the built fast sizes {sorted(self.templates)}")
+        return self.templates[n]
+
+
+@dataclass
+class SolverState:
+    """One vehicle's persistent solvers (warm models), shared by its formulations of every size.
+
+    ``paper[n]``: the paper formulation's HiGHS MILP of n vehicles; ``own_lp``: the fast
+    formulation's one-vehicle LP; ``relaxed[n]``: its relaxed LP of n >= 2 vehicles.
+    """
+
+    paper: dict[int, HighsSolver] = field(default_factory=dict)
+    own_lp: HighsSolver | None = None
+    relaxed: dict[int, "RelaxedLP"] = field(default_factory=dict)
 
 
 class Formulation(Protocol):
@@ -37,12 +101,16 @@ class Formulation(Protocol):
 
 
 class PaperFormulation:
-    """The paper's MILP for one subsystem size in a persistent HiGHS model."""
+    """The paper's MILP for one subsystem size in a persistent HiGHS model (kept in ``state``)."""
 
-    def __init__(self, model: TrackingModel, params: MPCParams):
-        self.model = model
-        self.solver = HighsSolver(model.milp, params.time_limit_s, params.mip_rel_gap)
-        self.n_binaries = model.milp.n_binaries
+    def __init__(self, models: Models, n: int, state: SolverState | None = None):
+        p = models.params.control
+        self.model = models.model(n)
+        state = SolverState() if state is None else state
+        if n not in state.paper:
+            state.paper[n] = HighsSolver(self.model.milp, p.time_limit, p.mip_rel_gap)
+        self.solver = state.paper[n]
+        self.n_binaries = self.model.milp.n_binaries
         self.last_plan: Plan | None = None
 
     def solve(self, states, targets, own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
@@ -61,20 +129,11 @@ class PaperFormulation:
         return res
 
 
-def make_formulation(model: TrackingModel, params: MPCParams, shared: dict | None = None,
-                     per_vehicle: dict | None = None) -> Formulation:
-    """The step solver named by ``params.formulation``.
+def make_formulation(models: Models, n: int, state: SolverState | None = None) -> Formulation:
+    """The step solver of ``n`` vehicles named by ``models.params.control.formulation``, keeping
+    its persistent solvers in the vehicle's ``state``."""
+    if models.params.control.formulation == "paper":
+        return PaperFormulation(models, n, state)
+    from .fast import FastFormulation
 
-    ``shared`` is a cache of immutable per-size data (the fast formulation's templates)
-    that the controllers of one :class:`~nbtrack.control.mpc.DistributedMPC` share.
-    ``per_vehicle`` is one vehicle's cache of solver state (the fast formulation's persistent
-    LPs) that its formulations of every subsystem size share.
-    """
-    if params.formulation == "paper":
-        return PaperFormulation(model, params)
-    if params.formulation == "fast":
-        from .fast import FastFormulation
-        templates = None if shared is None else shared.setdefault("fast_templates", {})
-        solvers = None if per_vehicle is None else per_vehicle.setdefault("fast_lps", {})
-        return FastFormulation(model, params, templates=templates, solvers=solvers)
-    raise InputError("formulation", params.formulation, "'paper' or 'fast'")
+    return FastFormulation(models, n, state=state)

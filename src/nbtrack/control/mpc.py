@@ -3,9 +3,11 @@
 Each vehicle has its own :class:`VehicleController`. Per time step it selects its local
 subsystem from what it can know (the vehicles within communication range, nearest first,
 at most ``n_max`` including itself, SPEC decision 6), solves that subsystem's MILP and
-applies only its own first input. Models for every subsystem size 1..n_max are built once
-at start-up. A failed or timed-out solve never raises: the controller applies the shifted
-previous plan if it is still admissible, else it brakes within the limits.
+applies only its own first input. The models of every subsystem size 1..n_max are built once
+at start-up (:class:`~nbtrack.control.formulation.Models`); each vehicle keeps its own warm
+solvers (:class:`~nbtrack.control.formulation.SolverState`). A failed or timed-out solve never
+raises: the controller applies the shifted previous plan if it is still admissible, else it
+brakes within the limits. The vehicles move by :func:`nbtrack.plant.step`.
 """
 
 from __future__ import annotations
@@ -16,23 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from .formulation import Formulation, make_formulation
+from .formulation import Formulation, Models, SolverState, make_formulation
 from .params import MPCParams
-from .tracking import TrackingModel, build_tracking_model, directions
-
-
-def double_integrator_step(states: np.ndarray, inputs: np.ndarray, T: float) -> np.ndarray:
-    """True vehicle motion over one step: ``p+ = p + T v + T^2/2 a``, ``v+ = v + T a``.
-
-    ``states`` (n, 4) rows ``(x, y, vx, vy)`` in m and m/s, ``inputs`` (n, 2) in m/s^2,
-    ``T`` in s. Returns a new (n, 4) array.
-    """
-    st = np.asarray(states, dtype=float).reshape(-1, 4)
-    a = np.asarray(inputs, dtype=float).reshape(-1, 2)
-    out = st.copy()
-    out[:, :2] += T * st[:, 2:] + 0.5 * T * T * a
-    out[:, 2:] += T * a
-    return out
+from .subsystem import directions
 
 
 def select_subsystem(v: int, positions: np.ndarray, comm_range: float, n_max: int) -> np.ndarray:
@@ -48,18 +36,19 @@ def brake_input(velocity: np.ndarray, params: MPCParams) -> np.ndarray:
     """Acceleration (m/s^2) that slows ``velocity`` (m/s) along itself, inside the
     acceleration polygon; the new speed is a shrunk copy of the old, so it stays admissible."""
     vel = np.asarray(velocity, dtype=float)
-    a = -vel / params.T_s
+    a = -vel / params.control.sample_time
     norm = float(np.hypot(*a))
-    limit = params.a_face  # radius of the circle inscribed in the acceleration polygon
+    limit = params.control.a_face  # radius of the circle inscribed in the acceleration polygon
     return a if norm <= limit else a * (limit / norm)
 
 
 def _admissible(vel: np.ndarray, a: np.ndarray, params: MPCParams, tol: float = 1e-9) -> bool:
     """True when ``a`` and ``vel + T a`` lie inside their polygons (eqs. vlim, alim)."""
-    s, c = directions(params.n_gamma)
-    v1 = vel + params.T_s * a
-    return bool(np.all(a[0] * s + a[1] * c <= params.a_face + tol)
-                and np.all(v1[0] * s + v1[1] * c <= params.v_face + tol))
+    p = params.control
+    s, c = directions(p.n_gamma)
+    v1 = vel + p.sample_time * a
+    return bool(np.all(a[0] * s + a[1] * c <= p.a_face + tol)
+                and np.all(v1[0] * s + v1[1] * c <= p.v_face + tol))
 
 
 @dataclass(frozen=True)
@@ -86,22 +75,20 @@ class SolveInfo:
 
 
 class VehicleController:
-    """The controller of one vehicle: a solver per subsystem size and its previous plan."""
+    """The controller of one vehicle: a formulation per subsystem size over the shared
+    ``models`` (built here when not given), its warm solvers and its previous plan."""
 
-    def __init__(self, params: MPCParams, models: dict[int, TrackingModel],
-                 shared: dict | None = None):
+    def __init__(self, params: MPCParams, models: Models | None = None):
         self.params = params
-        self._models = models
-        self._shared = {} if shared is None else shared
+        self._models = Models.build(params) if models is None else models
         self._forms: dict[int, Formulation] = {}
-        self._solver_state: dict = {}  # this vehicle's persistent LPs, shared by its formulations
+        self._solvers = SolverState()  # this vehicle's persistent solvers, shared by its formulations
         self._plan: np.ndarray | None = None  # own planned inputs (N, 2) of the last solve
         self._age = 0  # steps since that plan was made
 
     def _formulation(self, n: int) -> Formulation:
         if n not in self._forms:
-            self._forms[n] = make_formulation(self._models[n], self.params, self._shared,
-                                              self._solver_state)
+            self._forms[n] = make_formulation(self._models, n, self._solvers)
         return self._forms[n]
 
     def control(self, states: np.ndarray, targets: np.ndarray, own: int = 0,
@@ -112,8 +99,8 @@ class VehicleController:
         st = np.asarray(states, dtype=float).reshape(-1, 4)
         tg = np.asarray(targets, dtype=float).reshape(-1, 2)
         n = st.shape[0]
-        if n not in self._models:
-            raise InputError("subsystem size", n, f"1..{max(self._models)} vehicles")
+        if n not in self._models.subsystem:
+            raise InputError("subsystem size", n, f"1..{max(self._models.subsystem)} vehicles")
         vehicles = tuple(range(n)) if vehicles is None else tuple(vehicles)
         form = self._formulation(n)
         res, plan_inputs = form.solve(st, tg, own)
@@ -139,7 +126,7 @@ class VehicleController:
     def reset_solvers(self) -> None:
         """Forget the solvers' warm starts (rebuilt cold on next use); the plan is kept."""
         self._forms.clear()
-        self._solver_state.clear()
+        self._solvers = SolverState()
 
     def _fallback(self, vel: np.ndarray, status: str) -> tuple[np.ndarray, str]:
         """The shifted previous plan if admissible, else braking."""
@@ -153,24 +140,18 @@ class VehicleController:
 
 
 class DistributedMPC:
-    """One :class:`VehicleController` per vehicle over shared models of sizes 1..n_max."""
+    """One :class:`VehicleController` per vehicle over the :class:`Models` of sizes 1..n_max,
+    built once here."""
 
     def __init__(self, params: MPCParams | None = None):
         self.params = MPCParams() if params is None else params
-        self.models = {n: build_tracking_model(n, self.params)
-                       for n in range(1, self.params.n_max + 1)}
-        self._shared: dict = {}  # immutable per-size data shared by the controllers
-        if self.params.formulation == "fast":  # build the fast templates at start-up too
-            from .fast import FastTemplate
-
-            self._shared["fast_templates"] = {n: FastTemplate(n, self.params)
-                                              for n in range(2, self.params.n_max + 1)}
+        self.models = Models.build(self.params)
         self._controllers: dict[int, VehicleController] = {}
 
     def controller(self, v: int) -> VehicleController:
         """Vehicle ``v``'s controller (created on first use)."""
         if v not in self._controllers:
-            self._controllers[v] = VehicleController(self.params, self.models, self._shared)
+            self._controllers[v] = VehicleController(self.params, self.models)
         return self._controllers[v]
 
     def control(self, v: int, states: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, SolveInfo]:
@@ -180,7 +161,7 @@ class DistributedMPC:
         tg = np.asarray(targets, dtype=float).reshape(-1, 2)
         if not 0 <= v < st.shape[0] or tg.shape[0] != st.shape[0]:
             raise InputError("v", v, f"a vehicle index 0..{st.shape[0] - 1} with one target each")
-        idx = select_subsystem(v, st[:, :2], self.params.comm_range, self.params.n_max)
+        idx = select_subsystem(v, st[:, :2], self.params.comm_range, self.params.control.n_max)
         # the model orders the subsystem by vehicle index, so two vehicles with the same
         # subsystem solve the same MILP and break ties (degenerate optima) the same way
         order = np.sort(idx)

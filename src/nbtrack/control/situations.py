@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 from .params import MPCParams
-from .tracking import polygonal_norm
+from .subsystem import polygonal_norm
 
 KINDS = ("typical", "near_collision", "connectivity")
 
@@ -25,7 +25,7 @@ def _unit(angle: float) -> np.ndarray:
 
 
 def _velocity(rng: np.random.Generator, params: MPCParams, frac: float = 0.9) -> np.ndarray:
-    return _unit(rng.uniform(0, 2 * np.pi)) * rng.uniform(0, frac * params.v_face)
+    return _unit(rng.uniform(0, 2 * np.pi)) * rng.uniform(0, frac * params.control.v_face)
 
 
 def random_situation(kind: str, rng: np.random.Generator, params: MPCParams | None = None,
@@ -34,23 +34,24 @@ def random_situation(kind: str, rng: np.random.Generator, params: MPCParams | No
     p = MPCParams() if params is None else params
     if kind not in KINDS:
         raise InputError("kind", kind, " or ".join(KINDS))
-    centre = np.array([(p.xmin + p.xmax) / 2, (p.ymin + p.ymax) / 2])
+    a, v_face = p.area, p.control.v_face
+    centre = np.array([(a.xmin + a.xmax) / 2, (a.ymin + a.ymax) / 2])
     pos, vel, tgt = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
     start = 0
     if kind in ("near_collision", "connectivity") and n >= 2:
         axis = _unit(rng.uniform(0, 2 * np.pi))
         if kind == "near_collision":
             gap = rng.uniform(25.0, 60.0)
-            speed = rng.uniform(0.0, 0.8 * p.v_face, size=2)
+            speed = rng.uniform(0.0, 0.8 * v_face, size=2)
             pos[0], pos[1] = centre - axis * gap / 2, centre + axis * gap / 2
             vel[0], vel[1] = axis * speed[0], -axis * speed[1]
             tgt[0], tgt[1] = pos[1] + axis * rng.uniform(100, 300), pos[0] - axis * rng.uniform(100, 300)
         else:
             gap = rng.uniform(2900.0, 2995.0)
             w = axis * gap
-            w *= gap / polygonal_norm(w, p.n_gamma)  # polygonal distance = gap
+            w *= gap / polygonal_norm(w, p.control.n_gamma)  # polygonal distance = gap
             pos[0], pos[1] = centre - w / 2, centre + w / 2
-            vel[0], vel[1] = -axis * rng.uniform(0, 0.8 * p.v_face), axis * rng.uniform(0, 0.8 * p.v_face)
+            vel[0], vel[1] = -axis * rng.uniform(0, 0.8 * v_face), axis * rng.uniform(0, 0.8 * v_face)
             tgt[0], tgt[1] = pos[0] - axis * rng.uniform(100, 500), pos[1] + axis * rng.uniform(100, 500)
         start = 2
     for v in range(start, n):
@@ -63,6 +64,6 @@ def random_situation(kind: str, rng: np.random.Generator, params: MPCParams | No
         pos[v] = cand
         vel[v] = _velocity(rng, p)
         tgt[v] = cand + _unit(rng.uniform(0, 2 * np.pi)) * rng.uniform(50.0, 400.0)
-    lo, hi = np.array([p.xmin, p.ymin]) + 1.0, np.array([p.xmax, p.ymax]) - 1.0
+    lo, hi = np.array([a.xmin, a.ymin]) + 1.0, np.array([a.xmax, a.ymax]) - 1.0
     tgt = np.clip(tgt, lo, hi)
     return np.hstack([np.clip(pos, lo, hi), vel]), tgt

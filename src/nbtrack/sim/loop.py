@@ -32,11 +32,11 @@ import numpy as np
 from tqdm import tqdm
 
 from .. import metrics
-from ..control import DistributedMPC, MPCParams, double_integrator_step
-from ..control.params import between_steps_d_col
+from ..control import DistributedMPC, MPCParams
 from ..errors import InputError
 from ..mapping import Exchange
 from ..mapping.sharing import components
+from ..plant import step as double_integrator_step
 from ..plume import Field, default_plume, read_field
 from ..sampling import PointStatus, SamplingParams, SamplingPoints, make_sampler, measure
 from ..sampling.baselines import TeamContext, bind_team
@@ -80,17 +80,7 @@ def check_fits(scn: Scenario, fld: Field) -> list[str]:
 
 def mpc_params(scn: Scenario, fld: Field) -> MPCParams:
     """The controller's parameters from the scenario, Big-M from the field's work area."""
-    c = scn.control
-    g = fld.grid
-    d_col = c.d_col
-    if c.collision_margin == "between-steps":
-        d_col = between_steps_d_col(c.d_col, c.v_max, c.a_max, c.sample_time)
-    return MPCParams(
-        N=c.horizon, T_s=c.sample_time, v_max=c.v_max, a_max=c.a_max, n_gamma=c.n_gamma,
-        d_com=c.d_com, d_col=d_col, comm_range=scn.comm_range, q_z=c.q_z, q_delta=c.q_delta,
-        q_u=c.q_u, n_max=c.n_max, time_limit_s=c.time_limit, formulation=c.formulation,
-        xmin=g.xmin, xmax=g.xmax, ymin=g.ymin, ymax=g.ymax, d_com_inner=c.com_polygon == "inscribed",
-    )
+    return MPCParams(scn.control, fld.grid.bounds, scn.comm_range)
 
 
 def sampling_params(scn: Scenario) -> SamplingParams:

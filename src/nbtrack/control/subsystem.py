@@ -1,4 +1,4 @@
-"""The MLD model of a subsystem of n cooperating vehicles (paper Section II-C, eqs. 2-13).
+"""The MLD model of a subsystem of n cooperating vehicles and its MILP (paper Section II-C, eqs. 2-13).
 
 State ``x`` (6n): per vehicle ``(px, py, vx, vy)`` (m, m/s), then every vehicle's target
 ``(xs, ys)`` (m), which stays constant (eq. 2 plus identity rows), so per step only the
@@ -24,8 +24,10 @@ from math import comb
 import numpy as np
 import scipy.sparse as sp
 
+from ..config import Control
 from ..errors import InputError
 from .cftoc import CFTOC, MILPArrays, transcribe
+from ..plant import matrices
 from .mld import MLDSystem, make_mld
 from .params import MPCParams
 
@@ -62,12 +64,13 @@ def big_m(params: MPCParams) -> dict[str, float]:
     The projection of a difference of two positions in the work area onto any face
     direction lies in [-R, R] with R = max_gamma(W |sin| + H |cos|).
     """
-    s, c = directions(params.n_gamma)
-    W, H = params.xmax - params.xmin, params.ymax - params.ymin
+    c_, a = params.control, params.area
+    s, c = directions(c_.n_gamma)
+    W, H = a.xmax - a.xmin, a.ymax - a.ymin
     R = float(np.max(W * np.abs(s) + H * np.abs(c)))
-    return {"M1": R - params.d_com_face, "m1": -R - params.d_com_face,
-            "M2": R - params.d_col, "m2": -R - params.d_col,
-            "M3": float(params.n_gamma), "m3": 0.0}
+    return {"M1": R - c_.d_com_face, "m1": -R - c_.d_com_face,
+            "M2": R - c_.d_col_at_steps, "m2": -R - c_.d_col_at_steps,
+            "M3": float(c_.n_gamma), "m3": 0.0}
 
 
 class _Rows:
@@ -146,44 +149,45 @@ def build_mld(n: int, params: MPCParams, one_sided: bool = False) -> MLDSystem:
     """
     if n < 1:
         raise InputError("n", n, "at least one vehicle")
-    L, T, ng = Layout(n, params.n_gamma), params.T_s, params.n_gamma
+    p = params.control
+    L, T, ng = Layout(n, p.n_gamma), p.sample_time, p.n_gamma
     s, c = directions(ng)
-    Av = np.array([[1, 0, T, 0], [0, 1, 0, T], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=float)
-    Bv = np.array([[T * T / 2, 0], [0, T * T / 2], [T, 0], [0, T]])
+    Av, Bv = matrices(T)  # eq. 2: the double integrator of nbtrack.plant
     A = sp.block_diag([sp.kron(sp.eye_array(n), Av), sp.eye_array(2 * n)], format="csr")
     B1 = sp.vstack([sp.kron(sp.eye_array(n), Bv), sp.csr_array((2 * n, 2 * n))], format="csr")
     R = _Rows(L.nx, 2 * n, L.nd, n)
-    bm, e = big_m(params), params.eps
+    bm, e = big_m(params), p.eps
+    dcom, dcol = p.d_com_face, p.d_col_at_steps
     for v in range(n):  # eq. 3: projection of (p_v - target_v) <= d_v
         (px, py), (tx, ty) = L.pos(v), L.target(v)
         for g in range(ng):
             R.add("dist", 0.0, x={px: s[g], py: c[g], tx: -s[g], ty: -c[g]}, z={v: -1.0})
-    for p, (i, j) in enumerate(pairs(n)):
+    for q, (i, j) in enumerate(pairs(n)):
         (xi, yi), (xj, yj) = L.pos(i), L.pos(j)
         if one_sided:
-            _one_sided_pair_rows(R, L, p, (xi, yi, xj, yj), params, bm, s, c)
+            _one_sided_pair_rows(R, L, q, (xi, yi, xj, yj), p, bm, s, c)
             continue
         for g in range(ng):
             proj = {xi: s[g], yi: c[g], xj: -s[g], yj: -c[g]}
             neg = {k: -v for k, v in proj.items()}
             # eq. 5: g1 <= M1 b_com ; eq. 6: g1 >= eps + (m1 - eps)(1 - b_com)
-            R.add("com_upper", params.d_com_face, x=proj, d={L.com(p, g): -bm["M1"]})
-            R.add("com_lower", -params.d_com_face - bm["m1"], x=neg, d={L.com(p, g): e - bm["m1"]})
+            R.add("com_upper", dcom, x=proj, d={L.com(q, g): -bm["M1"]})
+            R.add("com_lower", -dcom - bm["m1"], x=neg, d={L.com(q, g): e - bm["m1"]})
             # eq. 9: g2 <= M2 (1 - b) ; eq. 10: g2 >= eps + (m2 - eps) b
-            R.add("col_upper", params.d_col + bm["M2"], x=proj, d={L.colg(p, g): bm["M2"]})
-            R.add("col_lower", -params.d_col - e, x=neg, d={L.colg(p, g): bm["m2"] - e})
-        sum_b = {L.colg(p, g): 1.0 for g in range(ng)}
+            R.add("col_upper", dcol + bm["M2"], x=proj, d={L.colg(q, g): bm["M2"]})
+            R.add("col_lower", -dcol - e, x=neg, d={L.colg(q, g): bm["m2"] - e})
+        sum_b = {L.colg(q, g): 1.0 for g in range(ng)}
         # eq. 11: ng - sum b <= M3 (1 - b_col) ; eq. 12: ng - sum b >= eps + (m3 - eps) b_col
         R.add("colsum_upper", bm["M3"] - ng,
-              d={**{k: -1.0 for k in sum_b}, L.col(p): bm["M3"]})
-        R.add("colsum_lower", ng - e, d={**sum_b, L.col(p): bm["m3"] - e})
+              d={**{k: -1.0 for k in sum_b}, L.col(q): bm["M3"]})
+        R.add("colsum_lower", ng - e, d={**sum_b, L.col(q): bm["m3"] - e})
     for v in range(n):  # speed of x^{k+1} = v^k + T a^k, and acceleration, inside polygons
         (vx, vy), (ax, ay) = L.vel(v), (2 * v, 2 * v + 1)
         for g in range(ng):
-            R.add("vlim", params.v_face, x={vx: s[g], vy: c[g]}, u={ax: T * s[g], ay: T * c[g]})
+            R.add("vlim", p.v_face, x={vx: s[g], vy: c[g]}, u={ax: T * s[g], ay: T * c[g]})
     for v in range(n):
         for g in range(ng):
-            R.add("alim", params.a_face, u={2 * v: s[g], 2 * v + 1: c[g]})
+            R.add("alim", p.a_face, u={2 * v: s[g], 2 * v + 1: c[g]})
     # (1d) is E2 d + E3 z <= E1 u + E4 x + E5, the rows are a_d d + a_z z + a_u u + a_x x <= rhs
     return make_mld(A, B1, nd=L.nd, nz=n, E1=-R.matrix("u"), E2=R.matrix("d"),
                     E3=R.matrix("z"), E4=-R.matrix("x"), E5=np.array(R.rhs),
@@ -191,35 +195,36 @@ def build_mld(n: int, params: MPCParams, one_sided: bool = False) -> MLDSystem:
 
 
 def _one_sided_pair_rows(R: _Rows, L: Layout, p: int, idx: tuple[int, int, int, int],
-                         params: MPCParams, bm: dict, s: np.ndarray, c: np.ndarray) -> None:
+                         ctl: Control, bm: dict, s: np.ndarray, c: np.ndarray) -> None:
     """Rows of pair ``p`` that force the penalised binaries (eqs. 5, 10, 12)."""
     xi, yi, xj, yj = idx
-    for g in range(params.n_gamma):
+    for g in range(ctl.n_gamma):
         proj = {xi: s[g], yi: c[g], xj: -s[g], yj: -c[g]}
-        R.add("com_upper", params.d_com_face, x=proj, d={L.com(p, g): -bm["M1"]})  # eq. 5
-        R.add("col_lower", -params.d_col - params.eps, x={k: -v for k, v in proj.items()},
-              d={L.colg(p, g): bm["m2"] - params.eps})  # eq. 10
+        R.add("com_upper", ctl.d_com_face, x=proj, d={L.com(p, g): -bm["M1"]})  # eq. 5
+        R.add("col_lower", -ctl.d_col_at_steps - ctl.eps, x={k: -v for k, v in proj.items()},
+              d={L.colg(p, g): bm["m2"] - ctl.eps})  # eq. 10
     # eq. 12 on integers: b_col = 0 => not all b_col^gamma = 1
-    R.add("colsum_one_sided", params.n_gamma - 1.0,
-          d={**{L.colg(p, g): 1.0 for g in range(params.n_gamma)}, L.col(p): -1.0})
+    R.add("colsum_one_sided", ctl.n_gamma - 1.0,
+          d={**{L.colg(p, g): 1.0 for g in range(ctl.n_gamma)}, L.col(p): -1.0})
 
 
 def build_cftoc(n: int, params: MPCParams, mld: MLDSystem | None = None) -> CFTOC:
     """Problem (1) with the cost of eq. 13 for an n-vehicle subsystem."""
     mld = build_mld(n, params) if mld is None else mld
-    L = Layout(n, params.n_gamma)
+    p, a = params.control, params.area
+    L = Layout(n, p.n_gamma)
     pen = []
-    for p in range(L.n_pairs):  # eq. 13: q_delta (b_col + sum_gamma b_com), pairs i < j
-        pen += [L.com(p, g) for g in range(params.n_gamma)] + [L.col(p)]
-    Q2 = sp.csr_array((np.full(len(pen), params.q_delta), (np.arange(len(pen)), pen)),
+    for q in range(L.n_pairs):  # eq. 13: q_delta (b_col + sum_gamma b_com), pairs i < j
+        pen += [L.com(q, g) for g in range(p.n_gamma)] + [L.col(q)]
+    Q2 = sp.csr_array((np.full(len(pen), p.q_delta), (np.arange(len(pen)), pen)),
                       shape=(len(pen), L.nd))
     x_lb, x_ub = np.full(L.nx, -np.inf), np.full(L.nx, np.inf)
-    for v in range(n):
+    for v in range(n):  # the work area (SPEC 8: it makes the Big-M constants valid)
         (px, py) = L.pos(v)
-        x_lb[px], x_ub[px] = params.xmin, params.xmax
-        x_lb[py], x_ub[py] = params.ymin, params.ymax
-    return CFTOC(mld=mld, N=params.N, Q1=params.q_u * sp.eye_array(2 * n, format="csr"),
-                 Q2=Q2, Q3=params.q_z * sp.eye_array(n, format="csr"),
+        x_lb[px], x_ub[px] = a.xmin, a.xmax
+        x_lb[py], x_ub[py] = a.ymin, a.ymax
+    return CFTOC(mld=mld, N=p.horizon, Q1=p.q_u * sp.eye_array(2 * n, format="csr"),
+                 Q2=Q2, Q3=p.q_z * sp.eye_array(n, format="csr"),
                  x_lb=x_lb, x_ub=x_ub, z_lb=np.zeros(n))
 
 
@@ -240,8 +245,9 @@ class Plan:
 
 
 @dataclass(frozen=True)
-class TrackingModel:
-    """The paper-form model of an n-vehicle subsystem and its MILP, built once."""
+class SubsystemModel:
+    """The model of an n-vehicle subsystem (eqs. 2-13) and its MILP, built once per size
+    (paper form, or the one-sided form of :mod:`nbtrack.control.fast`)."""
 
     n: int
     params: MPCParams
@@ -251,7 +257,7 @@ class TrackingModel:
 
     @property
     def layout(self) -> Layout:
-        return Layout(self.n, self.params.n_gamma)
+        return Layout(self.n, self.params.control.n_gamma)
 
     def initial_state(self, states: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """MLD state x^0 from vehicle states (n, 4) and targets (n, 2)."""
@@ -275,8 +281,8 @@ class TrackingModel:
 
     def decode(self, sol: np.ndarray) -> Plan:
         """Split a MILP column vector into a :class:`Plan`."""
-        m, n, N = self.milp, self.n, self.params.N
-        L, ng = self.layout, self.params.n_gamma
+        m, n, N = self.milp, self.n, self.params.control.horizon
+        L, ng = self.layout, self.params.control.n_gamma
         xs = sol[m.x_cols][:, :4 * n].reshape(N + 1, n, 4)
         us = sol[m.u_cols].reshape(N, n, 2)
         d = np.abs(np.rint(sol[m.d_cols])).reshape(N, L.n_pairs, 2 * ng + 1)
@@ -284,11 +290,11 @@ class TrackingModel:
                     b_col_g=d[:, :, ng:2 * ng], b_col=d[:, :, 2 * ng])
 
 
-def build_tracking_model(n: int, params: MPCParams, one_sided: bool = False) -> TrackingModel:
-    """Build the tracking model of an n-vehicle subsystem (paper form unless ``one_sided``)."""
+def build_subsystem_model(n: int, params: MPCParams, one_sided: bool = False) -> SubsystemModel:
+    """Build the model of an n-vehicle subsystem (paper form unless ``one_sided``)."""
     mld = build_mld(n, params, one_sided)
     prob = build_cftoc(n, params, mld)
-    return TrackingModel(n=n, params=params, mld=mld, cftoc=prob, milp=transcribe(prob))
+    return SubsystemModel(n=n, params=params, mld=mld, cftoc=prob, milp=transcribe(prob))
 
 
 def paper_counts(n: int, n_gamma: int) -> tuple[int, int]:
