@@ -108,7 +108,9 @@ class PaperFormulation:
         self.model = models.model(n)
         state = SolverState() if state is None else state
         if n not in state.paper:
-            state.paper[n] = HighsSolver(self.model.milp, p.time_limit, p.mip_rel_gap)
+            # cold: HiGHS's MIP would otherwise start from the last solution, and its result
+            # (within the MIP gap) would depend on the solves before
+            state.paper[n] = HighsSolver(self.model.milp, p.time_limit, p.mip_rel_gap, cold=True)
         self.solver = state.paper[n]
         self.n_binaries = self.model.milp.n_binaries
         self.last_plan: Plan | None = None

@@ -8,6 +8,12 @@ at start-up (:class:`~nbtrack.control.formulation.Models`); each vehicle keeps i
 solvers (:class:`~nbtrack.control.formulation.SolverState`). A failed or timed-out solve never
 raises: the controller applies the shifted previous plan if it is still admissible, else it
 brakes within the limits. The vehicles move by :func:`nbtrack.plant.step`.
+
+A step's result does not depend on the warm state of the solvers (the solves before it): ties
+are broken by a fixed perturbation of the input costs (:func:`~nbtrack.control.subsystem.tie_break_weights`),
+and the applied plan is quantised to :data:`INPUT_QUANTUM`, so that two bases of the same
+optimal vertex, whose solutions differ in the last bits, give the same plan (docs/control.md,
+"Results independent of warm starts").
 """
 
 from __future__ import annotations
@@ -21,6 +27,29 @@ from ..errors import InputError
 from .formulation import Formulation, Models, SolverState, make_formulation
 from .params import MPCParams
 from .subsystem import directions
+
+
+#: grid (m/s^2) of the applied plan's inputs (rounded to the nearest grid point)
+INPUT_QUANTUM = 1e-6
+#: tolerance (m/s, m/s^2) of the shifted plan's admissibility test: above the drift that the
+#: quantisation can add over a horizon (N T sqrt(2) INPUT_QUANTUM / 2 = 3.5e-6 for N = 5, T = 1 s)
+ADMISSIBLE_TOL = 1e-5
+
+
+def quantise(inputs: np.ndarray) -> np.ndarray:
+    """``inputs`` (m/s^2) rounded to the nearest point of the :data:`INPUT_QUANTUM` grid.
+
+    Solutions of the same optimal vertex read from two different bases differ by ~1e-12 m/s^2
+    (measured up to 1.6e-11); on the grid they are equal unless a rounding boundary (a
+    half-grid point) lies between them: probability |du| / 1e-6, ~2e-6 per entry
+    (docs/control.md). Rounding to the nearest point, not toward zero: the applied inputs are on
+    the grid, so with T = 1 s the velocities are too, and inputs such as "stop" (a = -v / T) or
+    0 fall on grid points -- the centres of the rounding cells, not their boundaries. An input
+    may move by up to sqrt(2)/2 1e-6 m/s^2, so |a| <= a_max + 7.1e-7 m/s^2 and
+    |v| <= v_max + T 7.1e-7 m/s (the polygons are inscribed in the limits, SPEC 7).
+    """
+    # + 0.0 turns -0.0 into 0.0, so equal plans have equal bits
+    return np.rint(np.asarray(inputs, dtype=float) / INPUT_QUANTUM) * INPUT_QUANTUM + 0.0
 
 
 def select_subsystem(v: int, positions: np.ndarray, comm_range: float, n_max: int) -> np.ndarray:
@@ -42,7 +71,7 @@ def brake_input(velocity: np.ndarray, params: MPCParams) -> np.ndarray:
     return a if norm <= limit else a * (limit / norm)
 
 
-def _admissible(vel: np.ndarray, a: np.ndarray, params: MPCParams, tol: float = 1e-9) -> bool:
+def _admissible(vel: np.ndarray, a: np.ndarray, params: MPCParams, tol: float = ADMISSIBLE_TOL) -> bool:
     """True when ``a`` and ``vel + T a`` lie inside their polygons (eqs. vlim, alim)."""
     p = params.control
     s, c = directions(p.n_gamma)
@@ -105,8 +134,8 @@ class VehicleController:
         form = self._formulation(n)
         res, plan_inputs = form.solve(st, tg, own)
         if res.has_solution and plan_inputs is not None and np.all(np.isfinite(plan_inputs)):
-            self._plan, self._age = plan_inputs, 0
-            u = plan_inputs[0].copy()
+            self._plan, self._age = quantise(plan_inputs), 0
+            u = self._plan[0].copy()
             return u, SolveInfo(res.status, res.objective, time.perf_counter() - t0, False, None,
                                 n, form.n_binaries, vehicles, res.nodes)
         u, reason = self._fallback(st[own, 2:], res.status)
@@ -122,11 +151,6 @@ class VehicleController:
         plan = state["plan"]
         self._plan = None if plan is None else np.asarray(plan, dtype=float).reshape(-1, 2).copy()
         self._age = int(state["age"])
-
-    def reset_solvers(self) -> None:
-        """Forget the solvers' warm starts (rebuilt cold on next use); the plan is kept."""
-        self._forms.clear()
-        self._solvers = SolverState()
 
     def _fallback(self, vel: np.ndarray, status: str) -> tuple[np.ndarray, str]:
         """The shifted previous plan if admissible, else braking."""

@@ -16,7 +16,7 @@ Predicted positions x^1..x^N stay in the work area, which makes the Big-M consta
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from itertools import combinations
 from math import comb
@@ -26,8 +26,8 @@ import scipy.sparse as sp
 
 from ..config import Control
 from ..errors import InputError
-from .cftoc import CFTOC, MILPArrays, transcribe
 from ..plant import matrices
+from .cftoc import CFTOC, MILPArrays, transcribe
 from .mld import MLDSystem, make_mld
 from .params import MPCParams
 
@@ -290,11 +290,63 @@ class SubsystemModel:
                     b_col_g=d[:, :, ng:2 * ng], b_col=d[:, :, 2 * ng])
 
 
+#: weight (cost per m/s^2) of the tie-breaking perturbation of the input costs
+TIE_BREAK_ETA = 1e-4
+
+
+@lru_cache(maxsize=None)
+def _primes(count: int) -> tuple[int, ...]:
+    out: list[int] = []
+    c = 2
+    while len(out) < count:
+        if all(c % p for p in out if p * p <= c):
+            out.append(c)
+        c += 1
+    return tuple(out)
+
+
+def tie_break_weights(n: int, horizon: int) -> np.ndarray:
+    """The tie-break sequence ``r`` (horizon, 2n) in (-1, 1), in the order of the input
+    columns (step k, vehicle v, axis a): ``r_j = 2 frac(sqrt(p_j)) - 1`` with ``p_j`` the j-th
+    prime, j = a + 2 v + 2 n k. Fixed and deterministic; the square roots of distinct primes are
+    linearly independent over the rationals, so no integer combination of the weights vanishes
+    (a Weyl sequence frac(j phi) is linear in j and left ties between plans that shift an input
+    from one step to the next); well spread: for n = 3, N = 5 adjacent weights are >= 0.0126
+    apart, so eta times a difference of two weights is >= 1.3e-6, 13x HiGHS's dual
+    feasibility tolerance."""
+    m = 2 * n * horizon
+    p = np.array(_primes(m), dtype=float)
+    return (2.0 * np.mod(np.sqrt(p), 1.0) - 1.0).reshape(horizon, 2 * n)
+
+
+def tie_break_bound(n: int, params: MPCParams) -> float:
+    """B = eta max|r| a_max (number of u entries): the most the tie-break term
+    ``eta r . u`` can add to or take from the cost of any plan (|u_j| <= a_max per entry), so
+    the plan applied is within 2 B of the true optimum's cost (paper scenario, 3 vehicles,
+    N = 5, a_max = 3 m/s^2: B = 1e-4 * 0.900 * 3 * 30 = 8.1e-3, against costs of ~1e4)."""
+    c = params.control
+    r = tie_break_weights(n, c.horizon)
+    return TIE_BREAK_ETA * float(np.abs(r).max()) * c.a_max * r.size
+
+
 def build_subsystem_model(n: int, params: MPCParams, one_sided: bool = False) -> SubsystemModel:
-    """Build the model of an n-vehicle subsystem (paper form unless ``one_sided``)."""
+    """Build the model of an n-vehicle subsystem (paper form unless ``one_sided``).
+
+    The cost of eq. 13 gets a fixed generic perturbation on the input columns,
+    ``c_u += TIE_BREAK_ETA * r`` (:func:`tie_break_weights`), the same in the paper and the
+    one-sided form (and so in the fast formulation's relaxations and reduced MILPs): degenerate
+    optima (ties) are then broken by the cost, not by whatever basis the solver holds, so the
+    plan does not depend on the solves before it. eta = 1e-4 is 1000x HiGHS's dual
+    feasibility tolerance (1e-7) and changes a plan's cost by at most
+    :func:`tie_break_bound` (B; the applied plan is within 2 B of the true optimum's cost).
+    """
     mld = build_mld(n, params, one_sided)
     prob = build_cftoc(n, params, mld)
-    return SubsystemModel(n=n, params=params, mld=mld, cftoc=prob, milp=transcribe(prob))
+    milp = transcribe(prob)
+    c = milp.c.copy()
+    c[milp.u_cols] += TIE_BREAK_ETA * tie_break_weights(n, params.control.horizon)
+    milp = replace(milp, c=c)
+    return SubsystemModel(n=n, params=params, mld=mld, cftoc=prob, milp=milp)
 
 
 def paper_counts(n: int, n_gamma: int) -> tuple[int, int]:

@@ -261,11 +261,6 @@ class Mission:
         rec.min_pair_between_steps[k] = metrics.min_distance_between_steps(
             p, self.state[live, 2:], inputs[live], self.dt)
 
-    def reset_solvers(self) -> None:
-        """Drop every controller's solver warm starts (done at each periodic checkpoint)."""
-        for v in range(self.n):
-            self.mpc.controller(v).reset_solvers()
-
     def on_level_now(self) -> float:
         """Share of all samples so far that lie on their vehicle's level (for the progress bar)."""
         rows = self.record.samples
@@ -347,7 +342,6 @@ def _fly(mission: Mission, out: str | Path | None, progress: bool | None, steps:
             mission.step()
             k = mission.k
             if every is not None and k % every == 0:
-                mission.reset_solvers()
                 if out is not None:
                     _save(mission, out, start)
                     saved_at = k
