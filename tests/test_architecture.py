@@ -26,7 +26,8 @@ def test_the_layer_contracts_are_kept():
 
 
 def test_the_import_graph_has_no_cycle():
-    graph = grimp.build_graph("nbtrack", cache_dir=None)
+    """No module imports itself back at run time (imports for type annotations only do not count)."""
+    graph = grimp.build_graph("nbtrack", cache_dir=None, exclude_type_checking_imports=True)
     cycles = []
     for module in graph.modules:
         for imported in graph.find_modules_directly_imported_by(module):

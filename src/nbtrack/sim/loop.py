@@ -33,7 +33,6 @@ from tqdm import tqdm
 
 from .. import metrics
 from ..control import DistributedMPC, MPCParams
-from ..config import between_steps_d_col
 from ..errors import InputError
 from ..levels import ON_LEVEL_DECADES
 from ..mapping import Exchange
@@ -81,17 +80,7 @@ def check_fits(scn: Scenario, fld: Field) -> list[str]:
 
 def mpc_params(scn: Scenario, fld: Field) -> MPCParams:
     """The controller's parameters from the scenario, Big-M from the field's work area."""
-    c = scn.control
-    g = fld.grid
-    d_col = c.d_col
-    if c.collision_margin == "between-steps":
-        d_col = between_steps_d_col(c.d_col, c.v_max, c.a_max, c.sample_time)
-    return MPCParams(
-        N=c.horizon, T_s=c.sample_time, v_max=c.v_max, a_max=c.a_max, n_gamma=c.n_gamma,
-        d_com=c.d_com, d_col=d_col, comm_range=scn.comm_range, q_z=c.q_z, q_delta=c.q_delta,
-        q_u=c.q_u, n_max=c.n_max, time_limit_s=c.time_limit, formulation=c.formulation,
-        xmin=g.xmin, xmax=g.xmax, ymin=g.ymin, ymax=g.ymax, d_com_inner=c.com_polygon == "inscribed",
-    )
+    return MPCParams(scn.control, fld.grid.bounds, scn.comm_range)
 
 
 def team_context(scn: Scenario, fld: Field, vehicle: int) -> TeamContext:
