@@ -136,7 +136,7 @@ class RunSpec:
 def load_sweep(path: str | Path) -> SweepFile:
     """Read and validate a sweep TOML file; problems raise :class:`InputError` naming the field."""
     from .config import as_tuples
-    from .scenario import read_text
+    from .files import read_text
 
     path = Path(path)
     try:
@@ -345,7 +345,7 @@ def plume_bytes(spec: RunSpec) -> bytes | None:
     """The bytes of a run's plume file, read on the client (None for the embedded plume).
 
     Raises :class:`InputError` naming the file when it cannot be read."""
-    from .scenario import MAX_FILE_BYTES
+    from .files import MAX_FILE_BYTES
 
     source = spec.scenario.get("plume", "default")
     if source == "default":

@@ -52,6 +52,11 @@ def _cmd_plume(args: argparse.Namespace) -> int:
     """Load (or generate) the field, print what the reader did and its level geometry, write outputs."""
     from . import plume
 
+    for path, option, suffixes in ((args.out, "--out", (".nc", ".nc4", ".tif", ".tiff")),
+                                   (args.png, "--png", (".png", ".pdf", ".svg")),
+                                   (args.geojson, "--geojson", (".geojson", ".json"))):
+        if path is not None:
+            _output_file(path, option, suffixes)  # before any work: a bad name is one line, nothing written
     if args.field:
         fld = plume.read_field(args.field, **_read_options(args))
         starts, source = None, None
@@ -225,10 +230,27 @@ def _cmd_milp_export(args: argparse.Namespace) -> int:
     import json
 
     from .control.export import export_step, load_state
+    from .errors import OutputError
 
-    summary = export_step(load_state(args.state), args.out, args.formulation, str(args.state))
+    out = _output_file(args.out, "--out", (".mps", ".lp"))
+    summary = export_step(load_state(args.state), out, args.formulation, str(args.state))
+    if not out.is_file() or out.stat().st_size == 0:
+        raise OutputError(str(out), "the solver wrote no model there")
     print(json.dumps(summary))
     return 0 if summary["objective"] is not None else 1
+
+
+def _output_file(path: Path, option: str, suffixes: tuple[str, ...]) -> Path:
+    """``path`` if it names a file with one of ``suffixes`` in an existing folder (checked before any work)."""
+    from .errors import InputError
+
+    if path.suffix.lower() not in suffixes:
+        raise InputError(option, str(path), f"a file name ending in {' or '.join(suffixes)}")
+    if path.is_dir():
+        raise InputError(option, str(path), "a file name (this is a folder)")
+    if not path.parent.is_dir():
+        raise InputError(option, str(path), f"a file in an existing folder ({path.parent} does not exist)")
+    return path
 
 
 # --- nbtrack ablate --------------------------------------------------------------

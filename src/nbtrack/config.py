@@ -126,8 +126,10 @@ class Control(Section):
         if self.d_col >= self.d_com:
             raise InputError("control.d_col", self.d_col, f"< control.d_com = {self.d_com} m")
         if self.d_col_at_steps >= self.d_com:
-            raise InputError("control.d_col", self.d_col,
-                             f"a safety distance whose between-steps margin sqrt(d_col^2 + (v_max T_s)^2) + "
+            # name what the user most likely set: the speed when a step's flight dominates the margin
+            big_v = self.v_max * self.sample_time >= self.d_col
+            raise InputError("control.v_max" if big_v else "control.d_col", self.v_max if big_v else self.d_col,
+                             f"a value whose between-steps margin sqrt(d_col^2 + (v_max T_s)^2) + "
                              f"a_max T_s^2 / 4 = {self.d_col_at_steps:.6g} m stays < control.d_com = "
                              f"{self.d_com} m (or collision_margin = \"none\")")
         return self

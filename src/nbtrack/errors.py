@@ -49,7 +49,8 @@ MAX_SHOWN = 120
 
 
 def shorten(text: str, limit: int = MAX_SHOWN) -> str:
-    """``text``, or its start and end around ``...`` with its length when longer than ``limit``."""
+    """``text`` on one line, or its start and end around ``...`` with its length when longer than ``limit``."""
+    text = " ".join(str(text).split()) if "\n" in str(text) or "\r" in str(text) else str(text)
     if len(text) <= limit:
         return text
     keep = max(limit - 30, 10)

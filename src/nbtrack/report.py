@@ -68,10 +68,20 @@ def load_table(path: str | Path):
     path = Path(path)
     if not path.is_file():
         raise InputError("table", str(path), "a results.csv written by nbtrack sweep")
-    frame = pd.read_csv(path)
-    missing = [c for c in ("strategy", "status") if c not in frame.columns]
+    try:
+        frame = pd.read_csv(path, encoding="utf-8")
+    except (ValueError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError("table", str(path), f"a CSV table written by nbtrack sweep ({type(exc).__name__}: "
+                                             f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
+    missing = [c for c in ("run_id", "scenario", "strategy", "seed", "status") if c not in frame.columns]
     if missing:
         raise InputError("table", str(path), f"a campaign table (missing columns {missing})")
+    cols = list(frame.columns)
+    if not cols.index("scenario") < cols.index("status"):
+        raise InputError("table", str(path), "the columns in nbtrack sweep's order (scenario before status)")
+    frame["status"] = frame["status"].astype(str)
+    for c in (c for c in cols if re.fullmatch(r"(f1|contour_mean_m|coverage)_.*", c)):
+        frame[c] = pd.to_numeric(frame[c], errors="coerce")  # a damaged cell is a missing value, not a crash
     return frame
 
 

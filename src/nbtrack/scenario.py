@@ -25,11 +25,11 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from .config import (Control, Faults, Outage, Output, PlumeOptions, Sampling, Section, VehicleLoss,  # noqa: F401
                      as_tuples)
 from .errors import InputError
+from .files import MAX_FILE_BYTES, read_text  # noqa: F401 (read_text is used by the other readers too)
 
 #: Limits of a scenario (docs/robustness.md): checked before anything costly.
 MAX_VEHICLES = 1000
 MAX_DURATION_S = 7 * 24 * 3600.0
-MAX_FILE_BYTES = 10_000_000
 
 
 def _known_strategy(name: str | None) -> str | None:
@@ -169,20 +169,6 @@ def from_dict(data: dict, source: str | None = None) -> Scenario:
 def load(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file."""
     return from_toml(read_text(path, "scenario file", "a TOML file"), source=str(path))
-
-
-def read_text(path: str | Path, what: str, kind: str, limit: int = MAX_FILE_BYTES) -> str:
-    """The UTF-8 text of a small input file; a missing, unreadable, huge or non-UTF-8 file is an
-    :class:`InputError` naming it (``what``: the field, ``kind``: what it should be)."""
-    path = Path(path)
-    try:
-        if path.stat().st_size > limit:
-            raise InputError(what, str(path), f"{kind} of at most {limit // 1_000_000} MB")
-        return path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise InputError(what, str(path), f"a readable {kind} ({exc.strerror or exc})") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(what, str(path), f"{kind} in UTF-8 (byte {exc.start} is not)") from None
 
 
 def from_toml(text: str, source: str | None = None) -> Scenario:

@@ -25,28 +25,40 @@ from .formulation import Models, make_formulation
 from .params import MPCParams
 
 
+#: Most vehicles in one exported step (the scenario's control.n_max allows 8).
+MAX_VEHICLES = 8
+
+
+def _number(value, where: str, source: str | None) -> float:
+    """A finite JSON number (not a string, not a boolean)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise InputError(where, value, "a finite number", source)
+    return float(value)
+
+
 def parse_state(doc: object, source: str | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
-    """States (n, 4), targets (n, 2) and parameter overrides from a STATE mapping."""
+    """States (n, 4), targets (n, 2) and parameter overrides from a STATE mapping (strict types)."""
     if not isinstance(doc, dict) or "vehicles" not in doc:
         raise InputError("vehicles", None, "a JSON object with a 'vehicles' list", source)
     vehicles = doc["vehicles"]
-    if not isinstance(vehicles, list) or not vehicles:
-        raise InputError("vehicles", vehicles, "a non-empty list of vehicles", source)
+    if not isinstance(vehicles, list) or not 1 <= len(vehicles) <= MAX_VEHICLES:
+        raise InputError("vehicles", vehicles, f"a list of 1 to {MAX_VEHICLES} vehicles", source)
     states, targets = [], []
     for i, veh in enumerate(vehicles):
-        try:
-            states.append([float(veh[k]) for k in ("x", "y", "vx", "vy")])
-            tx, ty = veh["target"]
-            targets.append([float(tx), float(ty)])
-        except (KeyError, TypeError, ValueError):
-            raise InputError(f"vehicles[{i}]", veh,
-                             'numbers "x", "y", "vx", "vy" and "target": [xs, ys]', source) from None
-    st, tg = np.array(states), np.array(targets)
-    if not (np.all(np.isfinite(st)) and np.all(np.isfinite(tg))):
-        raise InputError("vehicles", "non-finite", "finite numbers", source)
-    overrides = dict(doc.get("params", {}) or {})
+        if not isinstance(veh, dict) or set(veh) != {"x", "y", "vx", "vy", "target"}:
+            raise InputError(f"vehicles[{i}]", veh, 'an object with exactly "x", "y", "vx", "vy" and '
+                             '"target": [xs, ys]', source)
+        states.append([_number(veh[k], f"vehicles[{i}].{k}", source) for k in ("x", "y", "vx", "vy")])
+        target = veh["target"]
+        if not isinstance(target, list) or len(target) != 2:
+            raise InputError(f"vehicles[{i}].target", target, "[xs, ys] in m", source)
+        targets.append([_number(v, f"vehicles[{i}].target", source) for v in target])
+    params = doc.get("params", {})
+    if not isinstance(params, dict):
+        raise InputError("params", params, "an object of [control] fields (and comm_range)", source)
+    overrides = dict(params)
     overrides.update({k: v for k, v in doc.items() if k not in ("vehicles", "params")})
-    return st, tg, overrides
+    return np.array(states), np.array(targets), overrides
 
 
 def export_step(doc: dict, out: str | Path, formulation: str | None = None,
@@ -68,11 +80,11 @@ def export_step(doc: dict, out: str | Path, formulation: str | None = None,
 
 
 def load_state(path: str | Path) -> dict:
-    """Read a STATE.json file; problems raise :class:`InputError`."""
-    p = Path(path)
+    """Read a STATE.json file; problems (missing, not UTF-8, not JSON) raise :class:`InputError`."""
+    from ..files import read_text
+
+    text = read_text(path, "STATE.json", "a JSON file")
     try:
-        return json.loads(p.read_text())
-    except OSError as exc:
-        raise InputError("STATE.json", str(p), f"a readable file ({exc.strerror})") from None
+        return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise InputError("STATE.json", str(p), f"valid JSON ({exc.msg}, line {exc.lineno})") from None
+        raise InputError("STATE.json", str(path), f"valid JSON ({exc.msg}, line {exc.lineno})") from None

@@ -70,6 +70,7 @@ def check_fits(scn: Scenario, fld: Field) -> list[str]:
         warnings.append(f"{len(scn.vehicles)} vehicles but control.n_max = {scn.control.n_max}: each vehicle "
                         "avoids only its n_max - 1 nearest neighbours, so d_col is not guaranteed in dense "
                         "groups (README, 'Safety above n_max'); check min_pair_distance_m")
+    warnings += geometry_warnings(scn, fld)
     top = float(fld.values.max())
     for lv in scn.levels:
         if lv > top:
@@ -81,6 +82,29 @@ def check_fits(scn: Scenario, fld: Field) -> list[str]:
 def mpc_params(scn: Scenario, fld: Field) -> MPCParams:
     """The controller's parameters from the scenario, Big-M from the field's work area."""
     return MPCParams(scn.control, fld.grid.bounds, scn.comm_range)
+
+
+#: A work area whose larger side exceeds this (m) makes the Big-M constants of eqs. 5-12 large.
+LARGE_AREA_M = 100_000.0
+
+
+def geometry_warnings(scn: Scenario, fld: Field) -> list[str]:
+    """Warnings for a field whose geometry defeats the method: cells larger than the action area
+    (the sampler can only pick the vehicle's own cell), cells too far apart to reach within a
+    point's lifetime, or a work area so large that the MILP's Big-M constants dwarf its distances."""
+    g, s, c = fld.grid, scn.sampling, scn.control
+    out = []
+    if g.dx > s.action_range:
+        out.append(f"the plume's cells ({g.dx:g} m) are larger than the action range sampling.action_range = "
+                   f"{s.action_range:g} m: every sampling point is the vehicle's own cell (resample the field)")
+    if g.dx / 2 > c.v_max * (s.lifetime - s.dwell):
+        out.append(f"half a cell ({g.dx / 2:g} m) is farther than a vehicle flies in a point's lifetime "
+                   f"({c.v_max * (s.lifetime - s.dwell):g} m): points may expire before they are reached")
+    side = max(g.xmax - g.xmin, g.ymax - g.ymin)
+    if side > LARGE_AREA_M:
+        out.append(f"the work area is {side / 1000:g} km across (> {LARGE_AREA_M / 1000:g} km): the Big-M "
+                   "constants of eqs. 5-12 come from it, so solves may be slow and reach control.time_limit")
+    return out
 
 
 def team_context(scn: Scenario, fld: Field, vehicle: int) -> TeamContext:
@@ -191,6 +215,7 @@ class Mission:
                            for v, p, z in step.samples)
         for v, info in step.flight.solves:
             rec.solve_seconds.append(info.solve_time_s)
+            rec.time_limit_hits += info.status == "time_limit"
             if info.fallback:
                 rec.fallbacks += 1
                 rec.fallback_log.append({"t": t, "vehicle": v, "reason": info.fallback_reason,
@@ -370,11 +395,19 @@ def _safety_warnings(rec, scn: Scenario, dt: float) -> list[str]:
             "steps in all had a pair inside d_col"]
 
 
+def _time_limit_warnings(rec, scn: Scenario) -> list[str]:
+    """A warning when solves reached ``control.time_limit`` (their result then depends on the machine)."""
+    if not rec.time_limit_hits:
+        return []
+    return [f"{rec.time_limit_hits} solves reached control.time_limit = {scn.control.time_limit:g} s: their "
+            "plans are incumbents (or fallbacks), and the run depends on the machine's speed"]
+
+
 def _evaluate(mission: Mission, out: Path | None) -> Result:
     """Metrics of the mission so far; writes the results folder (and ``faults.json``) into ``out``."""
     scn, fld, rec = mission.scenario, mission.field, mission.record
     values, final = evaluate(rec, fld, scn, mission.wall_s)
-    values["warnings"] = mission.warnings + _safety_warnings(rec, scn, mission.dt)
+    values["warnings"] = mission.warnings + _safety_warnings(rec, scn, mission.dt) + _time_limit_warnings(rec, scn)
     values["faults"] = {"vehicles_lost": int((~mission.alive).sum()), **rec.comm}
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)

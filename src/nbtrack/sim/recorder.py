@@ -59,6 +59,7 @@ class Recorder:
     within_dcom: np.ndarray = field(init=False)
     solve_seconds: list = field(default_factory=list)
     fallbacks: int = 0
+    time_limit_hits: int = 0  #: solves that stopped at control.time_limit (an incumbent or a fallback)
     fallback_log: list = field(default_factory=list)
     samples: list = field(default_factory=list)  # rows of SAMPLE_COLUMNS
     events: list = field(default_factory=list)
@@ -103,7 +104,8 @@ class Recorder:
     def state_dict(self) -> dict:
         """The rows recorded so far (arrays) and the counts and logs (checkpoints)."""
         k = self.done
-        out = {"done": int(k), "fallbacks": int(self.fallbacks), "fallback_log": list(self.fallback_log),
+        out = {"done": int(k), "fallbacks": int(self.fallbacks), "time_limit_hits": int(self.time_limit_hits),
+               "fallback_log": list(self.fallback_log),
                "events": list(self.events), "comm": dict(self.comm),
                "trajectory": self.trajectory[:k].copy(),
                "solve_seconds": np.asarray(self.solve_seconds, dtype=float),
@@ -122,7 +124,7 @@ class Recorder:
             getattr(self, name)[:k] = d[name]
         self.solve_seconds = [float(x) for x in d["solve_seconds"]]
         self.samples = [(float(r[0]), int(r[1]), *map(float, r[2:])) for r in d["samples"]]
-        self.done, self.fallbacks = k, int(d["fallbacks"])
+        self.done, self.fallbacks, self.time_limit_hits = k, int(d["fallbacks"]), int(d["time_limit_hits"])
         self.fallback_log, self.events = list(d["fallback_log"]), list(d["events"])
         self.comm = {key: int(v) for key, v in d["comm"].items()}
 

@@ -70,7 +70,8 @@ def evaluate(rec: Recorder, fld: Field, scn: Scenario, wall_s: float) -> tuple[d
         "min_pair_distance_between_steps_m": float(rec.min_pair_between_steps[done].min())
         if rec.done else float("inf"),
         "max_pair_distance_m": float(rec.max_pair[done].max()) if rec.done else 0.0,
-        "mpc": {**metrics.timing_summary(solves), "fallbacks": int(rec.fallbacks), "solves": len(solves)},
+        "mpc": {**metrics.timing_summary(solves), "fallbacks": int(rec.fallbacks),
+                "time_limit_hits": int(rec.time_limit_hits), "solves": len(solves)},
         "samples": len(rec.samples),
         "steps": int(rec.done),
         "sim_s": float(t_end),
@@ -159,11 +160,11 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, t
 
 
 def animate_folder(folder: Path, out: Path | None = None, frames: int = 60) -> Path:
-    """Animate a results folder (``nbtrack animate DIR``): writes ``animation.gif`` in it by default."""
-    import xarray as xr
+    """Animate a results folder (``nbtrack animate DIR``): writes ``animation.gif`` in it by default.
 
+    A folder that is not a complete, well-formed run (missing or malformed files) is an
+    :class:`~nbtrack.errors.InputError` naming the file."""
     from ..errors import InputError
-    from ..grid import Grid
     from ..scenario import load
 
     folder = Path(folder)
@@ -171,18 +172,55 @@ def animate_folder(folder: Path, out: Path | None = None, frames: int = 60) -> P
         if not (folder / name).is_file():
             raise InputError("results folder", str(folder), f"a folder written by nbtrack run (no {name})")
     scn = load(folder / "config.toml")
-    with xr.open_dataset(folder / "reconstruction.nc") as ds:
-        origin = ds["crs"].attrs if "crs" in ds else {}
-        x = ds["x"].values - float(origin.get("nbtrack_x_origin", 0.0))
-        y = ds["y"].values - float(origin.get("nbtrack_y_origin", 0.0))
-        truth = np.log10(np.maximum(ds["concentration"].values, scn.sampling.floor))
-    grid = Grid(float(x[0]), float(y[0]), float(x[1] - x[0]), len(x), len(y))
-    traj = np.loadtxt(folder / "trajectories.csv", delimiter=",", skiprows=1, ndmin=2)
+    grid, truth = _read_truth(folder / "reconstruction.nc", scn.sampling.floor)
     n = len(scn.vehicles)
+    traj = _read_table(folder / "trajectories.csv", len(rec_io.TRAJECTORY_COLUMNS))
+    if traj.shape[0] % n:
+        raise InputError("trajectories.csv", str(folder / "trajectories.csv"),
+                         f"one row per step and vehicle ({traj.shape[0]} rows for {n} vehicles)")
     traj = traj.reshape(-1, n, traj.shape[1])
-    smp = np.loadtxt(folder / "samples.csv", delimiter=",", skiprows=1, ndmin=2)
-    smp = smp.reshape(-1, smp.shape[1] if smp.size else 7)
+    smp = _read_table(folder / "samples.csv", len(rec_io.SAMPLE_COLUMNS))
+    if smp.size and not (np.all(smp[:, 4] > 0) and np.all(np.isin(smp[:, 1], np.arange(n)))):
+        raise InputError("samples.csv", str(folder / "samples.csv"),
+                         f"measured concentrations > 0 and vehicle numbers 0..{n - 1}")
     out = Path(out) if out is not None else folder / "animation.gif"
     return plots.animate(out, grid, truth, np.log10(scn.sampling.floor), scn.levels, traj[:, 0, 0],
                          traj[:, :, 2:4], traj[:, :, 8:10], smp[:, 0], smp[:, 1].astype(int), smp[:, 2:4],
                          np.log10(smp[:, 4]), frames=frames)
+
+
+def _read_table(path: Path, columns: int) -> np.ndarray:
+    """A results CSV (header line, then at least ``columns`` numeric columns) as an array."""
+    from ..errors import InputError
+
+    try:
+        a = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise InputError(path.name, str(path), f"a CSV table written by nbtrack run ({exc})") from None
+    if a.size and a.shape[1] < columns:
+        raise InputError(path.name, str(path), f"at least {columns} columns per row")
+    return a.reshape(-1, a.shape[1] if a.size else columns)
+
+
+def _read_truth(path: Path, floor: float):
+    """The grid (in the run's metres) and the true log10 field of a ``reconstruction.nc``."""
+    import xarray as xr
+
+    from ..errors import InputError
+    from ..grid import Grid
+
+    try:
+        with xr.open_dataset(path) as ds:
+            origin = ds["crs"].attrs if "crs" in ds else {}
+            x = ds["x"].values - float(origin.get("nbtrack_x_origin", 0.0))
+            y = ds["y"].values - float(origin.get("nbtrack_y_origin", 0.0))
+            truth = np.log10(np.maximum(ds["concentration"].values, floor))
+        grid = Grid(float(x[0]), float(y[0]), float(x[1] - x[0]), len(x), len(y))
+    except InputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 -- xarray/netCDF raise many types for a bad file
+        raise InputError("reconstruction.nc", str(path), f"a NetCDF file written by nbtrack run "
+                                                         f"({type(exc).__name__}: {exc})") from None
+    if truth.shape != grid.shape:
+        raise InputError("reconstruction.nc", str(path), f"a concentration of shape {grid.shape}")
+    return grid, truth
