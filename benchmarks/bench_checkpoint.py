@@ -20,13 +20,13 @@ def bench(m: sim.Mission, label: str, out: Path) -> None:
     t0 = time.perf_counter()
     meta, arrays = checkpoint.capture(m)
     t1 = time.perf_counter()
-    size = checkpoint.save(out / checkpoint.FILENAME, meta, arrays)
+    size = checkpoint.write(out / checkpoint.FILENAME, meta, arrays)
     t2 = time.perf_counter()
-    meta2, arrays2 = checkpoint.load(out / checkpoint.FILENAME)
+    meta2, state = checkpoint.load(out / checkpoint.FILENAME)
     t3 = time.perf_counter()
     fresh = sim.Mission(m.scenario, m.field)
     t4 = time.perf_counter()
-    checkpoint.restore(fresh, meta2, arrays2)
+    checkpoint.restore(fresh, meta2, state)
     t5 = time.perf_counter()
     ms = lambda a, b: f"{1e3 * (b - a):.0f} ms"  # noqa: E731
     print(f"{label}: {size / 1e6:.2f} MB; capture {ms(t0, t1)}, save {ms(t1, t2)}, load+check {ms(t2, t3)}, "
@@ -45,7 +45,7 @@ def pad_to_whole_mission(m: sim.Mission, steps: int = 23400, per_vehicle: int = 
         for i in range(per_vehicle):
             x, y = rng.uniform(1000, 9000, 2)
             s = Sample(((v + 10) << 40) | i, v, float(i), float(x), float(y), -6.0)
-            for mp in m.maps:
+            for mp in (veh.map for veh in m.vehicles):
                 mp.add(s)
 
 
