@@ -33,7 +33,8 @@ def two(seconds=120, formulation_="fast", **kw) -> scenario.Scenario:
     data = {
         "duration": seconds, "seed": 5,
         "vehicles": [{"start": [-800, 700], "level": 1e-6}, {"start": [-300, 1450], "level": 1e-5}],
-        "control": {"formulation": formulation_, "time_limit": 30.0}, "output": {"progress": False}, **kw,
+        "control": {"formulation": formulation_, "time_limit": 30.0, "cold_start_steps": 10},
+        "output": {"progress": False}, **kw,
     }
     return scenario.from_dict(data)
 
@@ -254,16 +255,16 @@ def test_ctrl_c_writes_checkpoint_and_partial_results(tmp_path, monkeypatch):
 
     def step_then_ctrl_c(self):
         step(self)
-        if self.k == 10:
+        if self.k == 13:
             signal.raise_signal(signal.SIGINT)
 
     monkeypatch.setattr(sim.Mission, "step", step_then_ctrl_c)
     with pytest.raises(sim.RunInterrupted) as info:
         sim.run(scn, fld, out=tmp_path / "r")
-    assert info.value.result.metrics["stopped_at_step"] == 10
-    assert json.loads((folder.work_folder(tmp_path / "r") / "metrics.json").read_text())["steps"] == 10
+    assert info.value.result.metrics["stopped_at_step"] == 13
+    assert json.loads((folder.work_folder(tmp_path / "r") / "metrics.json").read_text())["steps"] == 13
     assert not (tmp_path / "r").exists()  # incomplete: only the work folder
-    assert checkpoint.load(ckpt(tmp_path / "r"))[1]["k"] == 10
+    assert checkpoint.load(ckpt(tmp_path / "r"))[1]["k"] == 10  # the last cold start: resumes bit for bit
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     monkeypatch.setattr(sim.Mission, "step", step)
     res = sim.resume(tmp_path / "r", fld, steps=20)

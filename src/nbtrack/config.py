@@ -120,6 +120,9 @@ class Control(Section):
     eps: float = Field(default=0.01, gt=0, lt=1, description="the paper's small epsilon of eqs. 6, 10, 12 "
                        "(m, and a count for eq. 12)")
     mip_rel_gap: float = Field(default=1e-7, ge=0, lt=1, description="relative MIP gap at which a solve may stop")
+    cold_start_steps: int = Field(default=300, ge=1, le=1_000_000, description=(
+        "the solvers restart cold every this many steps, so their warm state depends on the step index "
+        "alone and a checkpoint at such a step resumes bit for bit (checkpoints are taken there)"))
 
     @model_validator(mode="after")
     def _distances(self) -> "Control":

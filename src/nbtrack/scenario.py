@@ -127,11 +127,14 @@ class Scenario(Section):
 
     @property
     def checkpoint_steps(self) -> int | None:
-        """Steps between checkpoints (at least 1), or None without checkpoints."""
+        """Steps between checkpoints, or None without checkpoints: ``output.checkpoint_minutes``
+        rounded up to a multiple of ``control.cold_start_steps`` (a checkpoint must fall where the
+        solvers restart cold, docs/robustness.md)."""
         m = self.output.checkpoint_minutes
         if m is None:
             return None
-        return max(1, int(round(m * 60.0 / self.control.sample_time)))
+        every, cold = max(1, int(round(m * 60.0 / self.control.sample_time))), self.control.cold_start_steps
+        return -(-every // cold) * cold
 
     def replace(self, **changes) -> "Scenario":
         """A validated copy with top-level fields changed (nested: pass whole sections or dicts)."""

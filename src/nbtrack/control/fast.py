@@ -405,7 +405,8 @@ class RelaxedLP:
         self._bin_lb, self._bin_ub = m.col_lb[self._bin].astype(float), m.col_ub[self._bin].astype(float)
         self._coef = [(int(r), int(c)) for r, c in zip(tpl.com_rows.ravel(), tpl.com_cols.ravel())]
         self._coef += [(int(r), int(c)) for r, c in zip(tpl.colg_rows.ravel(), tpl.colg_cols.ravel())]
-        self._coef_now = np.array([m.A[r, c] for r, c in self._coef], dtype=float)
+        # the model's own values of those coefficients, read through the template's index into A.data
+        self._coef_now = np.concatenate([tpl.A.data[tpl.com_pos].ravel(), tpl.A.data[tpl.colg_pos].ravel()])
 
     def setup(self, x0: np.ndarray, pr: Pruning) -> tuple[np.ndarray, np.ndarray]:
         """Load one step: x^0, fixed binaries, tight Big-M, eq. 12 rows; returns the

@@ -142,6 +142,12 @@ class VehicleController:
         return u, SolveInfo(res.status, float("nan"), time.perf_counter() - t0, True, reason,
                             n, form.n_binaries, vehicles, res.nodes)
 
+    def cold_start(self) -> None:
+        """Drop the warm solvers (rebuilt cold on next use); the plan is kept. The mission calls it
+        on a fixed schedule (``control.cold_start_steps``), so warm state is a function of the step index."""
+        self._forms.clear()
+        self._solvers = SolverState()
+
     def state_dict(self) -> dict:
         """Memory carried between steps: ``plan`` (N, 2) m/s^2 or None, ``age`` in steps (checkpoints)."""
         return {"plan": None if self._plan is None else self._plan.copy(), "age": int(self._age)}
@@ -177,6 +183,11 @@ class DistributedMPC:
         if v not in self._controllers:
             self._controllers[v] = VehicleController(self.params, self.models)
         return self._controllers[v]
+
+    def cold_start(self) -> None:
+        """Every controller's :meth:`VehicleController.cold_start`."""
+        for c in self._controllers.values():
+            c.cold_start()
 
     def control(self, v: int, states: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, SolveInfo]:
         """Vehicle ``v``'s input (2,) in m/s^2 from all ``states`` (n, 4) and ``targets``

@@ -165,6 +165,11 @@ class Mission:
         return np.array([v.level for v in self.vehicles])
 
     @property
+    def at_cold_start(self) -> bool:
+        """True when the next step restarts the solvers cold: a state that resumes bit for bit."""
+        return self.k % self.scenario.control.cold_start_steps == 0
+
+    @property
     def field_sha256(self) -> str:
         """Fingerprint of the field (computed once; checkpoints carry it)."""
         if self._field_sha256 is None:
@@ -175,6 +180,8 @@ class Mission:
     def step(self) -> None:
         """Advance the mission by one sample time (the vehicle step of :func:`~nbtrack.sim.vehicle.team_step`)."""
         rec, k = self.record, self.k
+        if k and k % self.scenario.control.cold_start_steps == 0:
+            self.pilot.cold_start()  # warm state is a function of the step index (checkpoints resume exactly)
         self._lose_vehicles()
         rec.reserve(k + 1)
         self._record(k, team_step(self.vehicles, self.field, self.t, self.pilot, self._share))
@@ -347,23 +354,30 @@ def _fly(mission: Mission, out: Path | None, work: Path | None, progress: bool |
     total = scn.steps if steps is None else max(min(int(steps), scn.steps), mission.k)
     show = scn.output.progress if progress is None else progress
     every = scn.checkpoint_steps
-    saved_at = None
     start = time.perf_counter()
+    # A checkpoint must hold a state at which the solvers restart cold (Mission.at_cold_start):
+    # resumed there, a run continues bit for bit. A run stopped between such steps saves the last
+    # one (captured in memory) and its resume flies the steps since again.
+    restart, saved_at = None, None
     with _ctrl_c() as stop, tqdm(total=total, initial=mission.k, disable=not show, unit="step",
                                  dynamic_ncols=True) as bar:
-        while mission.k < total and not stop.is_set():
+        while True:
+            if work is not None and mission.at_cold_start:
+                restart = _capture(mission, start)
+                if every is not None and mission.k % every == 0 and mission.k != saved_at and mission.k:
+                    checkpoint.write(work / checkpoint.FILENAME, *restart)
+                    saved_at = mission.k
+            if mission.k >= total or stop.is_set():
+                break
             mission.step()
             k = mission.k
-            if every is not None and k % every == 0 and work is not None:
-                _save(mission, work, start)
-                saved_at = k
             if show and (k % 300 == 0 or k == total):
                 bar.set_postfix_str(f"t={mission.t / 3600:.2f} h samples={len(mission.record.samples)} "
                                     f"on-level={mission.on_level_now():.2f}", refresh=False)
                 bar.update(k - bar.n)
     interrupted = stop.is_set() and mission.k < total
     if work is not None and saved_at != mission.k:  # a kill while the results are written stays resumable
-        _save(mission, work, start)
+        checkpoint.write(work / checkpoint.FILENAME, *(restart if restart is not None else _capture(mission, start)))
     mission.wall_s += time.perf_counter() - start
     with _ctrl_c():  # the first Ctrl-C while writing waits for the folder; a second one stops at once
         result = _evaluate(mission, work)
@@ -374,12 +388,12 @@ def _fly(mission: Mission, out: Path | None, work: Path | None, progress: bool |
     return result
 
 
-def _save(mission: Mission, work: Path, start: float) -> None:
-    """Write ``mission``'s checkpoint into the work folder (wall time counted to now)."""
+def _capture(mission: Mission, start: float) -> tuple[dict, dict]:
+    """``mission``'s checkpoint contents now (wall time counted to now)."""
     wall = mission.wall_s
     mission.wall_s = wall + time.perf_counter() - start
     try:
-        checkpoint.save(work / checkpoint.FILENAME, mission)
+        return checkpoint.capture(mission)
     finally:
         mission.wall_s = wall
 

@@ -156,6 +156,10 @@ class Pilot(Protocol):
     def fly(self, states: np.ndarray, targets: np.ndarray, alive: np.ndarray) -> Flight:
         ...
 
+    def cold_start(self) -> None:
+        """Forget any warm solver state (a pilot without solvers does nothing)."""
+        ...
+
 
 class MPCPilot:
     """The paper's pilot: every vehicle's own MILP (:class:`~nbtrack.control.DistributedMPC`), then the
@@ -177,6 +181,10 @@ class MPCPilot:
         moved[~alive] = states[~alive]
         return Flight(moved, inputs, solves)
 
+    def cold_start(self) -> None:
+        """Restart every controller's solvers cold (their plans are kept)."""
+        self.mpc.cold_start()
+
     def state_dict(self) -> dict:
         """Every vehicle's controller memory (its last plan and its age)."""
         return {"controllers": [self.mpc.controller(v).state_dict() for v in range(self.n_vehicles)]}
@@ -196,6 +204,9 @@ class StraightPilot:
     def __init__(self, v_max: float, sample_time: float):
         self.reach = float(v_max) * float(sample_time)
         self.sample_time = float(sample_time)
+
+    def cold_start(self) -> None:
+        """No solvers: nothing to restart."""
 
     def fly(self, states: np.ndarray, targets: np.ndarray, alive: np.ndarray) -> Flight:
         moved = states.copy()
