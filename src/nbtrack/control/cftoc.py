@@ -146,111 +146,142 @@ def _block_bounds(n: int, lb, ub) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def transcribe(prob: CFTOC) -> MILPArrays:
-    """Transcribe problem (1) into :class:`MILPArrays` (sparse, non-condensed)."""
-    m, N = prob.mld, prob.N
-    nx, nu, nd, nz, nr = m.nx, m.nu, m.nd, m.nz, m.nrows
-    x_cols = np.arange((N + 1) * nx).reshape(N + 1, nx)
-    off = (N + 1) * nx
-    u_cols = off + np.arange(N * nu).reshape(N, nu)
-    off += N * nu
-    d_cols = off + np.arange(N * nd).reshape(N, nd)
-    off += N * nd
-    z_cols = off + np.arange(N * nz).reshape(N, nz)
-    nv = off + N * nz
+@dataclass(frozen=True)
+class _Columns:
+    """Where each variable of the MILP sits: x^0..x^N, u^0.., delta^0.., z^0.., then epigraphs."""
 
-    col_lb, col_ub = np.full(nv, -INF), np.full(nv, INF)
-    integ = np.zeros(nv, dtype=np.int32)
-    xl, xu = _block_bounds(nx, prob.x_lb, prob.x_ub)
-    ul, uu = _block_bounds(nu, prob.u_lb, prob.u_ub)
-    zl, zu = _block_bounds(nz, prob.z_lb, prob.z_ub)
+    x: np.ndarray
+    u: np.ndarray
+    d: np.ndarray
+    z: np.ndarray
+
+    @classmethod
+    def of(cls, m: MLDSystem, N: int) -> "_Columns":
+        x = np.arange((N + 1) * m.nx).reshape(N + 1, m.nx)
+        u = x.size + np.arange(N * m.nu).reshape(N, m.nu)
+        d = x.size + u.size + np.arange(N * m.nd).reshape(N, m.nd)
+        z = x.size + u.size + d.size + np.arange(N * m.nz).reshape(N, m.nz)
+        return cls(x, u, d, z)
+
+    @property
+    def n(self) -> int:
+        return self.x.size + self.u.size + self.d.size + self.z.size
+
+
+def _column_bounds(prob: CFTOC, cols: _Columns) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Column bounds and integrality: the blocks' bounds at every step (x from x^1), binaries in [0, 1]."""
+    m, N = prob.mld, prob.N
+    col_lb, col_ub = np.full(cols.n, -INF), np.full(cols.n, INF)
+    integ = np.zeros(cols.n, dtype=np.int32)
+    xl, xu = _block_bounds(m.nx, prob.x_lb, prob.x_ub)
+    ul, uu = _block_bounds(m.nu, prob.u_lb, prob.u_ub)
+    zl, zu = _block_bounds(m.nz, prob.z_lb, prob.z_ub)
     for k in range(N):
-        col_lb[x_cols[k + 1]], col_ub[x_cols[k + 1]] = xl, xu
-        col_lb[u_cols[k]], col_ub[u_cols[k]] = ul, uu
-        col_lb[d_cols[k]], col_ub[d_cols[k]] = 0.0, 1.0
-        col_lb[z_cols[k]], col_ub[z_cols[k]] = zl, zu
-        integ[d_cols[k]] = 1
+        col_lb[cols.x[k + 1]], col_ub[cols.x[k + 1]] = xl, xu
+        col_lb[cols.u[k]], col_ub[cols.u[k]] = ul, uu
+        col_lb[cols.d[k]], col_ub[cols.d[k]] = 0.0, 1.0
+        col_lb[cols.z[k]], col_ub[cols.z[k]] = zl, zu
+        integ[cols.d[k]] = 1
         if m.n_ub:
-            bu = u_cols[k, nu - m.n_ub:]
+            bu = cols.u[k, m.nu - m.n_ub:]
             integ[bu] = 1
             col_lb[bu], col_ub[bu] = np.maximum(col_lb[bu], 0), np.minimum(col_ub[bu], 1)
     if m.n_xb:
-        bx = x_cols[1:, nx - m.n_xb:].ravel()
+        bx = cols.x[1:, m.nx - m.n_xb:].ravel()
         integ[bx] = 1
         col_lb[bx], col_ub[bx] = np.maximum(col_lb[bx], 0), np.minimum(col_ub[bx], 1)
+    return col_lb, col_ub, integ
 
-    blocks = _Blocks()
-    row_lb: list[np.ndarray] = []
-    row_ub: list[np.ndarray] = []
-    groups: dict[str, list[int]] = {}
-    nrow = 0
-    eye = sp.eye_array(nx, format="csr")
-    # (1b) dynamics: x^{k+1} - A x^k - B1 u^k - B2 d^k - B3 z^k = 0
-    for k in range(N):
-        blocks.add_cols(eye, nrow, x_cols[k + 1])
-        blocks.add_cols(m.A, nrow, x_cols[k], -1.0)
-        blocks.add_cols(m.B1, nrow, u_cols[k], -1.0)
-        blocks.add_cols(m.B2, nrow, d_cols[k], -1.0)
-        blocks.add_cols(m.B3, nrow, z_cols[k], -1.0)
-        row_lb.append(np.zeros(nx))
-        row_ub.append(np.zeros(nx))
-        groups.setdefault("dynamics", []).extend(range(nrow, nrow + nx))
-        nrow += nx
-    # (1d): E2 d + E3 z - E1 u - E4 x <= E5
-    labels = np.asarray(m.row_labels) if nr else np.zeros(0, dtype=str)
-    for k in range(N):
-        blocks.add_cols(m.E2, nrow, d_cols[k])
-        blocks.add_cols(m.E3, nrow, z_cols[k])
-        blocks.add_cols(m.E1, nrow, u_cols[k], -1.0)
-        blocks.add_cols(m.E4, nrow, x_cols[k], -1.0)
-        row_lb.append(np.full(nr, -INF))
-        row_ub.append(m.E5.astype(float))
-        for i, lab in enumerate(labels):
-            groups.setdefault(str(lab), []).append(nrow + i)
-        nrow += nr
 
-    # (1a) objective
-    c = np.zeros(nv)
-    terms = [(prob.Q1, u_cols[k]) for k in range(N)] + [(prob.Q2, d_cols[k]) for k in range(N)]
-    terms += [(prob.Q3, z_cols[k]) for k in range(N)] + [(prob.Q4, x_cols[k]) for k in range(N)]
-    terms += [(prob.P, x_cols[N])]
-    n_t = 0
+class _RowBuilder:
+    """The MILP's rows as they are added: the matrix blocks, the row bounds and the named groups."""
+
+    def __init__(self) -> None:
+        self.blocks = _Blocks()
+        self.lb: list[np.ndarray] = []
+        self.ub: list[np.ndarray] = []
+        self.groups: dict[str, list[int]] = {}
+        self.n = 0
+
+    def close(self, count: int, lb: np.ndarray, ub: np.ndarray, labels) -> None:
+        """End a group of ``count`` rows with these bounds; ``labels`` one name or one per row."""
+        self.lb.append(lb)
+        self.ub.append(ub)
+        names = [labels] * count if isinstance(labels, str) else [str(lab) for lab in labels]
+        for i, lab in enumerate(names):
+            self.groups.setdefault(lab, []).append(self.n + i)
+        self.n += count
+
+
+def _dynamics_rows(rows: _RowBuilder, m: MLDSystem, cols: _Columns, N: int) -> None:
+    """(1b): ``x^{k+1} - A x^k - B1 u^k - B2 d^k - B3 z^k = 0`` for k = 0..N-1."""
+    eye = sp.eye_array(m.nx, format="csr")
+    for k in range(N):
+        b = rows.blocks
+        b.add_cols(eye, rows.n, cols.x[k + 1])
+        b.add_cols(m.A, rows.n, cols.x[k], -1.0)
+        b.add_cols(m.B1, rows.n, cols.u[k], -1.0)
+        b.add_cols(m.B2, rows.n, cols.d[k], -1.0)
+        b.add_cols(m.B3, rows.n, cols.z[k], -1.0)
+        rows.close(m.nx, np.zeros(m.nx), np.zeros(m.nx), "dynamics")
+
+
+def _inequality_rows(rows: _RowBuilder, m: MLDSystem, cols: _Columns, N: int) -> None:
+    """(1d): ``E2 d^k + E3 z^k - E1 u^k - E4 x^k <= E5`` for k = 0..N-1, grouped by row label."""
+    labels = np.asarray(m.row_labels) if m.nrows else np.zeros(0, dtype=str)
+    for k in range(N):
+        b = rows.blocks
+        b.add_cols(m.E2, rows.n, cols.d[k])
+        b.add_cols(m.E3, rows.n, cols.z[k])
+        b.add_cols(m.E1, rows.n, cols.u[k], -1.0)
+        b.add_cols(m.E4, rows.n, cols.x[k], -1.0)
+        rows.close(m.nrows, np.full(m.nrows, -INF), m.E5.astype(float), labels)
+
+
+def _objective(prob: CFTOC, cols: _Columns, col_lb: np.ndarray, rows: _RowBuilder) -> tuple[np.ndarray, int]:
+    """(1a): the cost vector; a term that is not linear as it stands gets epigraph columns
+    ``t >= +-(Q w)`` (rows added to ``rows``). Returns the cost of the existing columns and the
+    number of epigraph columns (each of cost 1)."""
+    N = prob.N
+    c = np.zeros(cols.n)
+    terms = [(prob.Q1, cols.u[k]) for k in range(N)] + [(prob.Q2, cols.d[k]) for k in range(N)]
+    terms += [(prob.Q3, cols.z[k]) for k in range(N)] + [(prob.Q4, cols.x[k]) for k in range(N)]
+    terms += [(prob.P, cols.x[N])]
     epi: list[tuple[sp.csr_array, np.ndarray]] = []
-    for Q, cols in terms:
-        if Q is None:
+    for Q, cc in terms:
+        if Q is None or sp.csr_array(Q).nnz == 0:
             continue
         Q = sp.csr_array(Q)
-        if Q.nnz == 0:
-            continue
-        if _is_direct(Q, col_lb[cols]):
-            np.add.at(c, cols[Q.indices], Q.data)
+        if _is_direct(Q, col_lb[cc]):
+            np.add.at(c, cc[Q.indices], Q.data)
         else:
-            epi.append((Q, cols))
-            n_t += Q.shape[0]
-    t_cols = nv + np.arange(n_t)
-    t0 = 0
-    for Q, cols in epi:
+            epi.append((Q, cc))
+    t0 = cols.n
+    for Q, cc in epi:
         nq = Q.shape[0]
-        tc = t_cols[t0:t0 + nq]
-        tid = sp.eye_array(nq, format="csr")
+        tc = t0 + np.arange(nq)
         for sign in (1.0, -1.0):  # +-Q w - t <= 0
-            blocks.add_cols(Q, nrow, cols, sign)
-            blocks.add_cols(tid, nrow, tc, -1.0)
-            row_lb.append(np.full(nq, -INF))
-            row_ub.append(np.zeros(nq))
-            groups.setdefault("epigraph", []).extend(range(nrow, nrow + nq))
-            nrow += nq
+            rows.blocks.add_cols(Q, rows.n, cc, sign)
+            rows.blocks.add_cols(sp.eye_array(nq, format="csr"), rows.n, tc, -1.0)
+            rows.close(nq, np.full(nq, -INF), np.zeros(nq), "epigraph")
         t0 += nq
-    ntot = nv + n_t
-    c = np.concatenate([c, np.ones(n_t)])
-    col_lb = np.concatenate([col_lb, np.zeros(n_t)])
-    col_ub = np.concatenate([col_ub, np.full(n_t, INF)])
-    integ = np.concatenate([integ, np.zeros(n_t, dtype=np.int32)])
+    return c, t0 - cols.n
+
+
+def transcribe(prob: CFTOC) -> MILPArrays:
+    """Transcribe problem (1) into :class:`MILPArrays` (sparse, non-condensed)."""
+    cols = _Columns.of(prob.mld, prob.N)
+    col_lb, col_ub, integ = _column_bounds(prob, cols)
+    rows = _RowBuilder()
+    _dynamics_rows(rows, prob.mld, cols, prob.N)
+    _inequality_rows(rows, prob.mld, cols, prob.N)
+    c, n_t = _objective(prob, cols, col_lb, rows)
     return MILPArrays(
-        c=c, A=blocks.matrix(nrow, ntot),
-        row_lb=np.concatenate(row_lb) if row_lb else np.zeros(0),
-        row_ub=np.concatenate(row_ub) if row_ub else np.zeros(0),
-        col_lb=col_lb, col_ub=col_ub, integrality=integ,
-        x_cols=x_cols, u_cols=u_cols, d_cols=d_cols, z_cols=z_cols,
-        row_groups={k: np.asarray(v, dtype=np.int64) for k, v in groups.items()},
+        c=np.concatenate([c, np.ones(n_t)]), A=rows.blocks.matrix(rows.n, cols.n + n_t),
+        row_lb=np.concatenate(rows.lb) if rows.lb else np.zeros(0),
+        row_ub=np.concatenate(rows.ub) if rows.ub else np.zeros(0),
+        col_lb=np.concatenate([col_lb, np.zeros(n_t)]), col_ub=np.concatenate([col_ub, np.full(n_t, INF)]),
+        integrality=np.concatenate([integ, np.zeros(n_t, dtype=np.int32)]),
+        x_cols=cols.x, u_cols=cols.u, d_cols=cols.d, z_cols=cols.z,
+        row_groups={k: np.asarray(v, dtype=np.int64) for k, v in rows.groups.items()},
     )
