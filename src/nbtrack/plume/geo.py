@@ -189,19 +189,8 @@ def resample_geographic(lon: np.ndarray, lat: np.ndarray, values: np.ndarray, *,
     Returns the grid, its values, the GeoRef and a note saying what was done.
     """
     from pyproj import Transformer
-    from scipy.interpolate import RegularGridInterpolator
 
-    lon = np.asarray(lon, dtype=float)
-    lat = np.asarray(lat, dtype=float)
-    if lon.size < 2 or lat.size < 2:
-        raise InputError("coordinates", f"{lat.size} x {lon.size} cells", "at least 2 x 2 cells", source)
-    if not (np.all(np.diff(lon) > 0) and np.all(np.diff(lat) > 0)):
-        raise InputError("coordinates", "longitude/latitude not strictly monotonic",
-                         "strictly increasing or decreasing cell centres", source)
-    if lat[0] < -90 or lat[-1] > 90:
-        raise InputError("latitude", f"{lat[0]:g} .. {lat[-1]:g}", "degrees in [-90, 90]", source)
-    if lon[-1] - lon[0] >= 360:
-        raise InputError("longitude", f"{lon[0]:g} .. {lon[-1]:g}", "an area less than 360 degrees wide", source)
+    lon, lat = _checked_lonlat(lon, lat, source)
     # cell edges of the file's area
     lon_e = (lon[0] - (lon[1] - lon[0]) / 2, lon[-1] + (lon[-1] - lon[-2]) / 2)
     lat_e = (max(lat[0] - (lat[1] - lat[0]) / 2, -90.0), min(lat[-1] + (lat[-1] - lat[-2]) / 2, 90.0))
@@ -209,22 +198,8 @@ def resample_geographic(lon: np.ndarray, lat: np.ndarray, values: np.ndarray, *,
     local = local_projection(lon_c, lat_c)
     forward = Transformer.from_crs(geographic_crs, local, always_xy=True)
     back = Transformer.from_crs(local, geographic_crs, always_xy=True)
-
-    s = np.linspace(0.0, 1.0, 257)
-    along_lat = lat_e[0] + s * (lat_e[1] - lat_e[0])
-    along_lon = lon_e[0] + s * (lon_e[1] - lon_e[0])
-    xw, _ = forward.transform(np.full_like(s, lon_e[0]), along_lat)
-    xe, _ = forward.transform(np.full_like(s, lon_e[1]), along_lat)
-    _, ys = forward.transform(along_lon, np.full_like(s, lat_e[0]))
-    _, yn = forward.transform(along_lon, np.full_like(s, lat_e[1]))
-    xmin, xmax, ymin, ymax = float(np.max(xw)), float(np.min(xe)), float(np.max(ys)), float(np.min(yn))
-
-    # native cell size at the centre
-    i, j = int(np.searchsorted(lon, lon_c).clip(1, lon.size - 1)), int(np.searchsorted(lat, lat_c).clip(1, lat.size - 1))
-    dlon, dlat = lon[i] - lon[i - 1], lat[j] - lat[j - 1]
-    px, py = forward.transform(np.array([lon_c - dlon / 2, lon_c + dlon / 2, lon_c, lon_c]),
-                               np.array([lat_c, lat_c, lat_c - dlat / 2, lat_c + dlat / 2]))
-    native_x, native_y = float(np.hypot(px[1] - px[0], py[1] - py[0])), float(np.hypot(px[3] - px[2], py[3] - py[2]))
+    xmin, xmax, ymin, ymax = _inscribed_rectangle(forward, lon_e, lat_e)
+    native_x, native_y = _native_cell(forward, lon, lat, lon_c, lat_c)
     if cell is None:
         cell = min(native_x, native_y)
         cell_note = f"the native size at the centre (cells there are {native_x:.4g} m x {native_y:.4g} m)"
@@ -243,14 +218,7 @@ def resample_geographic(lon: np.ndarray, lat: np.ndarray, values: np.ndarray, *,
     x_origin = (xmin + xmax) / 2 - nx * cell / 2
     y_origin = (ymin + ymax) / 2 - ny * cell / 2
     grid = Grid(cell / 2, cell / 2, cell, nx, ny)
-
-    xx, yy = np.meshgrid(grid.x + x_origin, grid.y + y_origin)
-    tlon, tlat = back.transform(xx.ravel(), yy.ravel())
-    pts = np.column_stack([np.clip(tlat, lat[0], lat[-1]), np.clip(tlon, lon[0], lon[-1])])
-    logv = np.log10(np.maximum(np.asarray(values, dtype=float), LOG_INTERP_FLOOR))
-    out_log = RegularGridInterpolator((lat, lon), logv, method="linear")(pts).reshape(grid.shape)
-    out = np.where(out_log <= np.log10(LOG_INTERP_FLOOR) + 1e-9, 0.0, 10.0 ** out_log)
-
+    out = _log_linear_at(back, grid, x_origin, y_origin, lon, lat, values)
     georef = GeoRef(local.to_wkt(), float(x_origin), float(y_origin),
                     f"latitude/longitude grid ({parse_crs(geographic_crs).name}), projected")
     note = (f"projected latitude {lat[0]:.6g}..{lat[-1]:.6g}, longitude {lon[0]:.6g}..{lon[-1]:.6g} "
@@ -258,6 +226,58 @@ def resample_geographic(lon: np.ndarray, lat: np.ndarray, values: np.ndarray, *,
             f"latitude {lat_c:.6f}, longitude {lon_c:.6f}, and resampled log-linearly to {nx} x {ny} cells of "
             f"{cell:.4g} m, {cell_note}; origin (0, 0) = lower-left corner of the projected area")
     return grid, out, georef, [note]
+
+
+def _checked_lonlat(lon, lat, source: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """Longitudes and latitudes as arrays, after checking they form a rectilinear grid on Earth."""
+    lon = np.asarray(lon, dtype=float)
+    lat = np.asarray(lat, dtype=float)
+    if lon.size < 2 or lat.size < 2:
+        raise InputError("coordinates", f"{lat.size} x {lon.size} cells", "at least 2 x 2 cells", source)
+    if not (np.all(np.diff(lon) > 0) and np.all(np.diff(lat) > 0)):
+        raise InputError("coordinates", "longitude/latitude not strictly monotonic",
+                         "strictly increasing or decreasing cell centres", source)
+    if lat[0] < -90 or lat[-1] > 90:
+        raise InputError("latitude", f"{lat[0]:g} .. {lat[-1]:g}", "degrees in [-90, 90]", source)
+    if lon[-1] - lon[0] >= 360:
+        raise InputError("longitude", f"{lon[0]:g} .. {lon[-1]:g}", "an area less than 360 degrees wide", source)
+    return lon, lat
+
+
+def _inscribed_rectangle(forward, lon_e, lat_e) -> tuple[float, float, float, float]:
+    """The largest axis-aligned rectangle (m) inside the projected footprint of the area whose
+    edges are ``lon_e`` x ``lat_e`` (degrees), from 257 points along each edge."""
+    s = np.linspace(0.0, 1.0, 257)
+    along_lat = lat_e[0] + s * (lat_e[1] - lat_e[0])
+    along_lon = lon_e[0] + s * (lon_e[1] - lon_e[0])
+    xw, _ = forward.transform(np.full_like(s, lon_e[0]), along_lat)
+    xe, _ = forward.transform(np.full_like(s, lon_e[1]), along_lat)
+    _, ys = forward.transform(along_lon, np.full_like(s, lat_e[0]))
+    _, yn = forward.transform(along_lon, np.full_like(s, lat_e[1]))
+    return float(np.max(xw)), float(np.min(xe)), float(np.max(ys)), float(np.min(yn))
+
+
+def _native_cell(forward, lon, lat, lon_c: float, lat_c: float) -> tuple[float, float]:
+    """The file's cell sides (m, along x and y) at the centre ``(lon_c, lat_c)`` of the area."""
+    i = int(np.searchsorted(lon, lon_c).clip(1, lon.size - 1))
+    j = int(np.searchsorted(lat, lat_c).clip(1, lat.size - 1))
+    dlon, dlat = lon[i] - lon[i - 1], lat[j] - lat[j - 1]
+    px, py = forward.transform(np.array([lon_c - dlon / 2, lon_c + dlon / 2, lon_c, lon_c]),
+                               np.array([lat_c, lat_c, lat_c - dlat / 2, lat_c + dlat / 2]))
+    return float(np.hypot(px[1] - px[0], py[1] - py[0])), float(np.hypot(px[3] - px[2], py[3] - py[2]))
+
+
+def _log_linear_at(back, grid: Grid, x_origin: float, y_origin: float, lon, lat, values) -> np.ndarray:
+    """``values`` on (lat, lon) interpolated bilinearly in log10 at ``grid``'s cell centres (shifted
+    by the origin, mapped back to lon/lat with ``back``); at or below the floor counts as zero."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    xx, yy = np.meshgrid(grid.x + x_origin, grid.y + y_origin)
+    tlon, tlat = back.transform(xx.ravel(), yy.ravel())
+    pts = np.column_stack([np.clip(tlat, lat[0], lat[-1]), np.clip(tlon, lon[0], lon[-1])])
+    logv = np.log10(np.maximum(np.asarray(values, dtype=float), LOG_INTERP_FLOOR))
+    out_log = RegularGridInterpolator((lat, lon), logv, method="linear")(pts).reshape(grid.shape)
+    return np.where(out_log <= np.log10(LOG_INTERP_FLOOR) + 1e-9, 0.0, 10.0 ** out_log)
 
 
 def choose_crs(crs, file_crs, src: str):
