@@ -244,7 +244,7 @@ class Mission:
         rows = self.record.samples
         if not rows:
             return float("nan")
-        true = np.log10(np.array([r[5] for r in rows]))
+        true = np.log10(np.maximum(np.array([r[5] for r in rows]), self.scenario.sampling.floor))
         lv = np.log10(np.array([r[6] for r in rows]))
         return float(np.mean(np.abs(true - lv) <= ON_LEVEL_DECADES))
 
