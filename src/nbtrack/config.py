@@ -181,10 +181,19 @@ class PlumeOptions(Section):
     temperature: float | None = Field(default=None, gt=100, description="air temperature for ppm, K "
                                       "(default 298.15)")
     pressure: float | None = Field(default=None, gt=0, description="air pressure for ppm, Pa (default 101325)")
+    start_time: float | None = Field(default=None, description="field time at the mission's start, s (a field "
+                                     "that changes in time: mission time t flies in field time start_time + t; "
+                                     "default 0 = the first frame of a file, or the puff model's time 0; "
+                                     "ignored by a static field)")
 
     def read_options(self) -> dict:
         """The options given, as keyword arguments of :func:`nbtrack.plume.read_field`."""
-        return {k: v for k, v in self.model_dump().items() if v is not None}
+        return {k: v for k, v in self.model_dump().items() if v is not None and k != "start_time"}
+
+    @property
+    def field_start(self) -> float:
+        """Field time at the mission's start, s (``start_time``, default 0)."""
+        return 0.0 if self.start_time is None else float(self.start_time)
 
 
 class Output(Section):

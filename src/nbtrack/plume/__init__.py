@@ -1,6 +1,8 @@
 """The true concentration field the UAVs fly in (paper Sec. III-A, IV-A; SPEC decision 10).
 
 - :class:`Field` -- a concentration grid in kg m-3 with bilinear point queries
+- :class:`PlumeField` -- the protocol of every true field, static or in time (``at(x, y, t)``,
+  ``frame(t)``, ``span``, ``is_dynamic``); :class:`FramedField` -- frames in time (:mod:`.dynamic`)
 - :func:`default_plume` -- the embedded Gaussian plume (:mod:`nbtrack.plume.gaussian`)
 - :func:`read_field`, :func:`write_field` -- NetCDF (CF-style) and GeoTIFF in and out
 - :func:`read_table` -- receptor tables and AERMOD PLOTFILEs, gridded (:mod:`.points`)
@@ -10,7 +12,8 @@
 """
 
 from .contours import contours_geojson, superlevel_geometry, write_contours, write_field_contours
-from .field import LOG_FLOOR, Field, LevelRegion
+from .dynamic import FramedField, ListFrames, at_time, span_warning
+from .field import LOG_FLOOR, Field, LevelRegion, PlumeField
 from .gaussian import (
     DEFAULT_GRID,
     DEFAULT_PLUME,
@@ -32,7 +35,8 @@ PAPER_LEVELS = (1e-7, 1e-6, 1e-5)
 
 __all__ = [
     "DEFAULT_GRID", "DEFAULT_PLUME", "DEFAULT_START", "DEFAULT_START_AREA", "LOG_FLOOR",
-    "PAPER_LEVELS", "STABILITY_CLASSES", "Field", "GaussianPlume", "GeoRef", "LevelRegion",
+    "PAPER_LEVELS", "STABILITY_CLASSES", "Field", "FramedField", "GaussianPlume", "GeoRef", "LevelRegion",
+    "ListFrames", "PlumeField", "at_time", "span_warning",
     "briggs_sigmas", "contours_geojson", "default_plume", "from_lonlat", "gaussian_plume",
     "grid_points", "read_field", "read_table", "start_positions", "superlevel_geometry",
     "to_lonlat", "write_contours", "write_field", "write_field_contours",

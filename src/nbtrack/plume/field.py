@@ -3,12 +3,16 @@
 The field is the "true" plume the simulated UAVs sample: one ground-level
 concentration in kg m-3 per grid cell, indexed ``[iy, ix]`` (rows are y), with
 values given at the cell centres of a :class:`nbtrack.grid.Grid`.
+
+:class:`PlumeField` is the protocol every true field follows, static or changing in time
+(:mod:`nbtrack.plume.dynamic`): ``at(x, y, t)``, ``frame(t)``, ``span`` and ``is_dynamic``.
+A static :class:`Field` ignores ``t``, is its own frame and has no span.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -66,8 +70,20 @@ class Field:
         values = _validated_values(self.values, self.grid.shape)
         object.__setattr__(self, "values", values)
 
+    # --- the PlumeField protocol (a static field: time is ignored) ----------------------
+    is_dynamic: ClassVar[bool] = False
+
+    @property
+    def span(self) -> None:
+        """A static field has no time span (``None``): it holds at every time."""
+        return None
+
+    def frame(self, t: float | None = None) -> "Field":
+        """The whole-grid truth at field time ``t`` s: a static field is its own frame."""
+        return self
+
     # --- queries ----------------------------------------------------------------
-    def at(self, x, y) -> np.ndarray:
+    def at(self, x, y, t=None) -> np.ndarray:
         """Concentration (kg m-3) at points ``(x, y)`` (m), by bilinear interpolation.
 
         ``x`` and ``y`` are scalars or arrays that broadcast together; the result has
@@ -75,19 +91,11 @@ class Field:
         blended bilinearly, so at a centre the cell's own value is returned exactly.
         Outside the hull of the cell centres (the outer half cell and anything beyond
         the work area) the coordinates are clamped to it: the field is extended by
-        its edge values, never extrapolated and never NaN.
+        its edge values, never extrapolated and never NaN. ``t`` (field time, s) is
+        ignored: the field does not change.
         """
-        g = self.grid
-        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-        if not (np.isfinite(x).all() and np.isfinite(y).all()):
-            raise InputError("(x, y)", "non-finite coordinates", "finite positions in m")
-        ix, tx = _cell_and_weight((x - g.x0) / g.dx, g.nx)
-        iy, ty = _cell_and_weight((y - g.y0) / g.dx, g.ny)
-        v = self.values
-        bottom = v[iy, ix] * (1.0 - tx) + v[iy, ix + 1] * tx
-        top = v[iy + 1, ix] * (1.0 - tx) + v[iy + 1, ix + 1] * tx
-        out = bottom * (1.0 - ty) + top * ty
-        return out if out.ndim else out[()]
+        iy, ix, tx, ty = bilinear_cells(self.grid, x, y)
+        return bilinear(self.values, iy, ix, tx, ty)
 
     def log10(self, floor: float = LOG_FLOOR) -> np.ndarray:
         """``log10`` of the values clipped below at ``floor`` (kg m-3); shape ``(ny, nx)``.
@@ -213,6 +221,55 @@ def _validated_values(values, shape: tuple[int, int]) -> np.ndarray:
         )
     arr.setflags(write=False)
     return arr
+
+
+def bilinear_cells(g: Grid, x, y) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Lower-left cell indices ``(iy, ix)`` and bilinear weights ``(tx, ty)`` of points ``(x, y)`` (m)
+    on grid ``g`` (clamped to the hull of the cell centres, see :meth:`Field.at`)."""
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+        raise InputError("(x, y)", "non-finite coordinates", "finite positions in m")
+    ix, tx = _cell_and_weight((x - g.x0) / g.dx, g.nx)
+    iy, ty = _cell_and_weight((y - g.y0) / g.dx, g.ny)
+    return iy, ix, tx, ty
+
+
+def bilinear(v: np.ndarray, iy, ix, tx, ty) -> np.ndarray:
+    """Blend the four cell-centre values of ``v`` around each point (from :func:`bilinear_cells`)."""
+    bottom = v[iy, ix] * (1.0 - tx) + v[iy, ix + 1] * tx
+    top = v[iy + 1, ix] * (1.0 - tx) + v[iy + 1, ix + 1] * tx
+    out = bottom * (1.0 - ty) + top * ty
+    return out if out.ndim else out[()]
+
+
+@runtime_checkable
+class PlumeField(Protocol):
+    """What the simulation, metrics and figures ask of a true field, static or changing in time.
+
+    ``t`` is *field* time in s (a mission at time ``t_m`` s flies in field time
+    ``plume_options.start_time + t_m``). A static :class:`Field` ignores it.
+
+    - ``grid``, ``description``, ``georef``, ``notes``: as :class:`Field`'s.
+    - ``at(x, y, t)``: concentration (kg m-3) at points ``(x, y)`` m and times ``t`` s, all
+      broadcast together (vectorised).
+    - ``frame(t)``: the whole-grid truth at time ``t`` as a :class:`Field`.
+    - ``span``: ``(t_first, t_last)`` s of field time the field is defined over (outside it
+      the field is held at its first/last state), or ``None`` when unbounded.
+    - ``is_dynamic``: False for a static field.
+    """
+
+    grid: Grid
+    description: str
+    georef: GeoRef | None
+    notes: tuple[str, ...]
+    is_dynamic: bool
+
+    def at(self, x, y, t=None) -> np.ndarray: ...
+
+    def frame(self, t: float | None = None) -> Field: ...
+
+    @property
+    def span(self) -> tuple[float, float] | None: ...
 
 
 def _cell_and_weight(f: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

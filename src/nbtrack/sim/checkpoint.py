@@ -46,7 +46,11 @@ _ARRAY = "__array__"
 
 
 def field_fingerprint(fld) -> str:
-    """SHA-256 over a field's grid and values: a resumed run must fly in the same field."""
+    """SHA-256 over a field's grid and values (a dynamic field's own ``fingerprint()``: its
+    grid, times and frames, or its model's parameters): a resumed run must fly in the same field."""
+    own = getattr(fld, "fingerprint", None)
+    if own is not None:
+        return own()
     g = fld.grid
     h = hashlib.sha256(repr((g.x0, g.y0, g.dx, g.nx, g.ny)).encode())
     h.update(np.ascontiguousarray(fld.values, dtype=float).tobytes())

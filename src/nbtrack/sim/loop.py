@@ -38,6 +38,7 @@ from ..levels import ON_LEVEL_DECADES
 from ..mapping import Exchange
 from ..mapping.sharing import components
 from ..plume import Field, default_plume, read_field
+from ..plume.dynamic import at_time, span_warning
 from ..sampling import TeamContext, bind_team, make_sampler, new_map
 from ..scenario import Scenario, from_toml, paper_scenario
 from . import checkpoint, faults, folder
@@ -128,7 +129,8 @@ class Mission:
     def __init__(self, scn: Scenario, fld: Field):
         self.scenario = scn
         self.field = fld
-        self.warnings = check_fits(scn, fld)
+        self.start_time = scn.plume_options.field_start  # field time at t = 0, s (a dynamic field)
+        self.warnings = check_fits(scn, fld.frame(self.start_time))
         n = len(scn.vehicles)
         self.dt = scn.control.sample_time
         self.vehicles = build_vehicles(scn, fld)
@@ -184,9 +186,18 @@ class Mission:
             self.pilot.cold_start()  # warm state is a function of the step index (checkpoints resume exactly)
         self._lose_vehicles()
         rec.reserve(k + 1)
-        self._record(k, team_step(self.vehicles, self.field, self.t, self.pilot, self._share))
+        self._record(k, team_step(self.vehicles, self.truth_now(), self.t, self.pilot, self._share))
         self.k += 1
         rec.done = self.k
+
+    def truth_now(self):
+        """The true field as the vehicles measure it now (field time ``start_time + t``): the field
+        itself when static."""
+        return at_time(self.field, self.start_time + self.t)
+
+    def field_at_end(self) -> Field:
+        """The whole-grid truth at the last recorded step's field time (the field when static)."""
+        return self.field.frame(self.start_time + self.record.done * self.dt)
 
     def _lose_vehicles(self) -> None:
         """Take out the vehicles whose loss time has come (see :mod:`nbtrack.sim.faults`)."""
@@ -218,7 +229,8 @@ class Mission:
     def _record(self, k: int, step: TeamStep) -> None:
         """Step ``k``'s samples, solves, trajectory rows and pair metrics."""
         rec, t, alive = self.record, self.t, self.alive
-        rec.record_samples((t, v, p.x, p.y, 10.0**z, float(self.field.at(p.x, p.y)), self.vehicles[v].level)
+        truth = self.truth_now()
+        rec.record_samples((t, v, p.x, p.y, 10.0**z, float(truth.at(p.x, p.y)), self.vehicles[v].level)
                            for v, p, z in step.samples)
         for v, info in step.flight.solves:
             rec.solve_seconds.append(info.solve_time_s)
@@ -419,9 +431,11 @@ def _time_limit_warnings(rec, scn: Scenario) -> list[str]:
 
 def _evaluate(mission: Mission, out: Path | None) -> Result:
     """Metrics of the mission so far; writes the results folder (and ``faults.json``) into ``out``."""
-    scn, fld, rec = mission.scenario, mission.field, mission.record
+    scn, fld, rec = mission.scenario, mission.field_at_end(), mission.record
     values, final = evaluate(rec, fld, scn, mission.wall_s)
     values["warnings"] = mission.warnings + _safety_warnings(rec, scn, mission.dt) + _time_limit_warnings(rec, scn)
+    span = span_warning(mission.field, mission.start_time, mission.start_time + rec.done * mission.dt)
+    values["warnings"] += [span] if span else []
     values["faults"] = {"vehicles_lost": int((~mission.alive).sum()), **rec.comm}
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)
