@@ -348,7 +348,7 @@ def plume_bytes(spec: RunSpec) -> bytes | None:
     from .files import MAX_FILE_BYTES
 
     source = spec.scenario.get("plume", "default")
-    if source == "default":
+    if source in ("default", "puff"):  # embedded models: nothing to send
         return None
     path = Path(source)
     try:

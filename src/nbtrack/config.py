@@ -196,6 +196,74 @@ class PlumeOptions(Section):
         return 0.0 if self.start_time is None else float(self.start_time)
 
 
+#: Pasquill-Gifford stability classes, A (very unstable) .. F (stable).
+StabilityClass = Literal["A", "B", "C", "D", "E", "F"]
+
+
+class WindPoint(Section):
+    """The wind from field time ``t`` on (a point of :attr:`Puff.wind`)."""
+
+    t: float = Field(description="field time of this point, s")
+    direction: float = Field(default=245.0, ge=-720.0, le=720.0, description="meteorological direction the "
+                             "wind blows from, degrees clockwise from north (+y); interpolated as given, so "
+                             "350 -> 370 veers 20 deg through north")
+    speed: float = Field(default=3.0, ge=0.5, le=30.0, description="wind speed, m/s (a Gaussian model needs "
+                         "a wind: at least 0.5 m/s)")
+    stability: StabilityClass = Field(default="B", description="Pasquill-Gifford class from t on (a step)")
+
+
+class SourcePoint(Section):
+    """The source strength from field time ``t`` on (a point of :attr:`Puff.source`; a step)."""
+
+    t: float = Field(description="field time of this point, s")
+    strength: float = Field(ge=0, le=1e6, description="source strength Q from t on, kg/s (0: the release stops)")
+
+
+def _increasing(points, name: str) -> None:
+    for i in range(1, len(points)):
+        if not points[i].t > points[i - 1].t:
+            raise InputError(f"{name}[{i}].t", points[i].t, f"> {name}[{i - 1}].t = {points[i - 1].t} s "
+                             "(schedule points in increasing time)")
+
+
+class Puff(Section):
+    """The embedded dynamic plume: a Gaussian puff model (:class:`nbtrack.plume.puff.PuffField`,
+    docs/plume.md "Plumes in time"), used when ``plume = "puff"``. Schedules are in field time
+    (s) and hold their first/last point outside their times. The defaults are the steady default
+    plume's source and wind (without its centreline turn)."""
+
+    source_x: float = Field(default=1000.0, ge=-1e6, le=1e6, description="source x, m")
+    source_y: float = Field(default=1000.0, ge=-1e6, le=1e6, description="source y, m")
+    source_height: float = Field(default=10.0, ge=0, le=1000.0, description="effective release height H, m")
+    receptor_height: float = Field(default=0.0, ge=0, le=1000.0, description="height the field is "
+                                   "evaluated at, m")
+    release_interval: float = Field(default=5.0, gt=0, le=600.0, description="time between puffs, s (keep "
+                                    "speed x interval below the plume's sigma_y where it matters)")
+    wind: tuple[WindPoint, ...] = Field(default=(WindPoint(t=0.0),), min_length=1, max_length=10_000,
+                                        description="the wind schedule, increasing t")
+    wind_interpolation: Literal["linear", "step"] = Field(
+        default="linear", description="direction and speed between wind points: linear in time, or a step "
+        "(held until the next point); stability is always a step")
+    source: tuple[SourcePoint, ...] = Field(default=(SourcePoint(t=0.0, strength=1.5),), min_length=1,
+                                            max_length=10_000, description="the source schedule (a step), "
+                                            "increasing t")
+    extent: tuple[float, float, float, float] = Field(default=(0.0, 10_000.0, 0.0, 10_000.0), description=(
+        "work area (xmin, xmax, ymin, ymax), m"))
+    cell: float = Field(default=10.0, gt=0, le=10_000.0, description="cell size of the frames, m")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Puff":
+        _increasing(self.wind, "puff.wind")
+        _increasing(self.source, "puff.source")
+        xmin, xmax, ymin, ymax = self.extent
+        if not (xmax - xmin >= 2 * self.cell and ymax - ymin >= 2 * self.cell):
+            raise InputError("puff.extent", list(self.extent), f"xmin < xmax, ymin < ymax, each side at "
+                             f"least 2 cells of puff.cell = {self.cell} m")
+        if (xmax - xmin) * (ymax - ymin) / self.cell**2 > 25e6:
+            raise InputError("puff.cell", self.cell, "a cell giving at most 25 million cells over puff.extent")
+        return self
+
+
 class Output(Section):
     """What the run records besides the always-written results."""
 

@@ -22,8 +22,8 @@ import tomli_w
 from scipy.spatial import cKDTree
 from pydantic import Field, ValidationError, field_validator, model_validator
 
-from .config import (Control, Faults, Outage, Output, PlumeOptions, Sampling, Section, VehicleLoss,  # noqa: F401
-                     as_tuples)
+from .config import (Control, Faults, Outage, Output, PlumeOptions, Puff, Sampling, Section,  # noqa: F401
+                     SourcePoint, VehicleLoss, WindPoint, as_tuples)
 from .errors import InputError
 from .files import MAX_FILE_BYTES, read_text  # noqa: F401 (read_text is used by the other readers too)
 
@@ -59,8 +59,10 @@ class Scenario(Section):
     seed: int = Field(default=1, ge=0, description="seed of every random choice")
     duration: float = Field(default=6.5 * 3600, gt=0, le=MAX_DURATION_S, description="T_sim, s (at most 7 days)")
     plume: str = Field(default="default", min_length=1, max_length=4096,
-                       description='"default" or a NetCDF/GeoTIFF file')
+                       description='"default" (the steady Gaussian plume), "puff" (the Gaussian puff model '
+                       'of section [puff], changing in time) or a NetCDF/GeoTIFF/table file')
     plume_options: PlumeOptions = PlumeOptions()
+    puff: Puff | None = Field(default=None, description='the puff model of plume = "puff" (default: Puff())')
     comm_range: float = Field(default=4000.0, gt=0, description="physical communication range, m")
     vehicles: tuple[Vehicle, ...] = Field(min_length=1, max_length=MAX_VEHICLES)
     sampling: Sampling = Sampling()
@@ -72,6 +74,9 @@ class Scenario(Section):
     def _consistent(self) -> "Scenario":
         if self.control.d_com > self.comm_range:
             raise InputError("control.d_com", self.control.d_com, f"<= comm_range = {self.comm_range} m")
+        if self.puff is not None and self.plume != "puff":
+            raise InputError("puff", "a [puff] section", f'plume = "puff" (plume is {self.plume!r}, which '
+                             "does not use it)")
         if self.duration < self.control.sample_time:
             raise InputError("duration", self.duration, f">= control.sample_time = {self.control.sample_time} s")
         if self.output.metrics_interval < self.control.sample_time:

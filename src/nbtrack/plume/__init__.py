@@ -2,7 +2,8 @@
 
 - :class:`Field` -- a concentration grid in kg m-3 with bilinear point queries
 - :class:`PlumeField` -- the protocol of every true field, static or in time (``at(x, y, t)``,
-  ``frame(t)``, ``span``, ``is_dynamic``); :class:`FramedField` -- frames in time (:mod:`.dynamic`)
+  ``frame(t)``, ``span``, ``is_dynamic``); :class:`FramedField` -- frames in time (:mod:`.dynamic`);
+  :class:`PuffField` -- the embedded Gaussian puff model in a time-varying wind (:mod:`.puff`)
 - :func:`default_plume` -- the embedded Gaussian plume (:mod:`nbtrack.plume.gaussian`)
 - :func:`read_field`, :func:`write_field` -- NetCDF (CF-style) and GeoTIFF in and out
 - :func:`read_table` -- receptor tables and AERMOD PLOTFILEs, gridded (:mod:`.points`)
@@ -29,6 +30,7 @@ from .gaussian import (
 from .geo import GeoRef, from_lonlat, to_lonlat
 from .io import read_field, write_field
 from .points import grid_points, read_table
+from .puff import PuffField
 
 #: The paper's three concentration levels, kg m-3 (Sec. IV-A).
 PAPER_LEVELS = (1e-7, 1e-6, 1e-5)
@@ -36,7 +38,7 @@ PAPER_LEVELS = (1e-7, 1e-6, 1e-5)
 __all__ = [
     "DEFAULT_GRID", "DEFAULT_PLUME", "DEFAULT_START", "DEFAULT_START_AREA", "LOG_FLOOR",
     "PAPER_LEVELS", "STABILITY_CLASSES", "Field", "FramedField", "GaussianPlume", "GeoRef", "LevelRegion",
-    "ListFrames", "PlumeField", "at_time", "span_warning",
+    "ListFrames", "PlumeField", "PuffField", "at_time", "span_warning",
     "briggs_sigmas", "contours_geojson", "default_plume", "from_lonlat", "gaussian_plume",
     "grid_points", "read_field", "read_table", "start_positions", "superlevel_geometry",
     "to_lonlat", "write_contours", "write_field", "write_field_contours",

@@ -39,8 +39,9 @@ from ..mapping import Exchange
 from ..mapping.sharing import components
 from ..plume import Field, default_plume, read_field
 from ..plume.dynamic import at_time, span_warning
+from ..plume.puff import PuffField
 from ..sampling import TeamContext, bind_team, make_sampler, new_map
-from ..scenario import Scenario, from_toml, paper_scenario
+from ..scenario import Puff, Scenario, from_toml, paper_scenario
 from . import checkpoint, faults, folder
 from .recorder import Recorder, write_faults
 from .results import Result, evaluate, write_folder
@@ -52,10 +53,15 @@ from .vehicle import MPCPilot, TeamStep, Vehicle, generators, team_step
 DISTANCE_TOL_M = 1e-6
 
 
-def load_field(scn: Scenario, plume: str | Path | None = None) -> Field:
-    """The field a scenario flies in: ``plume`` if given, else the scenario's (``"default"``)."""
+def load_field(scn: Scenario, plume: str | Path | None = None):
+    """The field a scenario flies in (a :class:`~nbtrack.plume.PlumeField`): ``plume`` if given, else
+    the scenario's (``"default"``: the steady plume; ``"puff"``: the puff model of ``scn.puff``)."""
     source = str(plume) if plume is not None else scn.plume
-    return default_plume() if source == "default" else read_field(source, **scn.plume_options.read_options())
+    if source == "default":
+        return default_plume()
+    if source == "puff":
+        return PuffField(scn.puff or Puff())
+    return read_field(source, **scn.plume_options.read_options())
 
 
 def check_fits(scn: Scenario, fld: Field) -> list[str]:
