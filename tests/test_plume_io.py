@@ -103,9 +103,9 @@ def bad_negative():
     return dataset(values=sample_values() - 5e-7)
 
 
-def bad_three_d():
+def bad_time_units():
     ds = dataset()
-    return ds.expand_dims(time=[0.0, 1.0])
+    return ds.expand_dims(time=[0.0, 1.0])  # two frames (a field in time) whose times have no units
 
 
 def bad_no_grid_variable():
@@ -135,13 +135,13 @@ def bad_no_coordinates():
     (bad_y_irregular, ["coordinate y", "irregular"]),
     (bad_nan, ["NaN", "iy=2, ix=3"]),
     (bad_negative, ["negative"]),
-    (bad_three_d, ["dims", "time"]),
+    (bad_time_units, ["time.units", "since"]),
     (bad_no_grid_variable, ["variable", "(y, x)"]),
     (bad_degrees, ["x.units", "degrees_east"]),
     (bad_rectangular_cells, ["square cells"]),
     (bad_no_coordinates, ["coordinate x"]),
 ], ids=["missing-units", "ppm", "unknown-units", "non-monotonic", "irregular", "nan",
-        "negative", "3-d", "no-variable", "degrees", "rectangular", "no-coords"])
+        "negative", "time-units", "no-variable", "degrees", "rectangular", "no-coords"])
 def test_malformed_netcdf_gives_a_clear_error(tmp_path, make, words):
     path = write(tmp_path, make())
     with pytest.raises(InputError) as info:

@@ -141,11 +141,15 @@ def test_several_heights_need_height_which_interpolates_log_linearly(tmp_path):
         read_field(path, height=80)
 
 
-def test_several_time_frames_are_refused_naming_time(tmp_path):
+def test_several_time_frames_are_a_field_in_time(tmp_path):
+    """HYSPLIT's (time, levels, latitude, longitude) with two hourly frames: a FramedField whose frames
+    go through the same projection as a steady field (issue 16)."""
     lon, lat, v = latlon_plume(dlat=0.002, dlon=0.003)
-    with pytest.raises(InputError) as info:
-        read_field(write(tmp_path, hysplit_ds(lon, lat, v, times=(0.0, 1.0))))
-    assert "'time'" in str(info.value) and "time-varying" in str(info.value)
+    f = read_field(write(tmp_path, hysplit_ds(lon, lat, v, times=(0.0, 1.0))))
+    steady = read_field(write(tmp_path, hysplit_ds(lon, lat, v), name="one.nc"))
+    assert f.is_dynamic and f.span == (0.0, 3600.0) and f.grid == steady.grid
+    np.testing.assert_array_equal(f.frame(1800.0).values, steady.values)
+    assert any("2024-01-01 00:00:00" in n for n in f.notes)
 
 
 # --- 4. geographic grids -----------------------------------------------------------------------

@@ -208,13 +208,13 @@ class FramedField:
 
 def _log_blend(lo, hi, w):
     """``(1 - w) lo + w hi`` in log10 above :data:`LOG_FLOOR` (0 where the blend is at the floor);
-    exactly ``lo`` where ``w == 0`` and ``hi`` where ``w == 1``."""
+    exactly ``lo`` where ``w == 0`` or ``lo == hi``, and ``hi`` where ``w == 1``."""
     lo, hi, w = np.broadcast_arrays(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float),
                                     np.asarray(w, dtype=float))
     with np.errstate(divide="ignore"):
         mixed = (1.0 - w) * np.log10(np.maximum(lo, LOG_FLOOR)) + w * np.log10(np.maximum(hi, LOG_FLOOR))
     out = np.where(mixed <= _LOG_FLOOR + 1e-9, 0.0, 10.0 ** mixed)
-    return np.where(w == 0.0, lo, np.where(w == 1.0, hi, out))
+    return np.where((w == 0.0) | (lo == hi), lo, np.where(w == 1.0, hi, out))
 
 
 # --- the mission's clock ------------------------------------------------------------------

@@ -6,8 +6,10 @@ NetCDF (read and write)
     (projected with pyproj and resampled, :mod:`nbtrack.plume.geo`). Axes are found by CF
     attributes (cf-xarray: ``axis``, ``standard_name``, ``units = degrees_north`` ...) and
     else by name. Length-1 dimensions (time, levels, z, band) are squeezed; a vertical
-    dimension with several heights needs ``height=``; several time frames are refused.
+    dimension with several heights needs ``height=``.
     Units: see :mod:`nbtrack.plume.units`.
+    A time dimension with several frames makes a field in time (:func:`nbtrack.plume.series.
+    read_series`: CF time units, ``time_bnds``, frames read lazily one at a time).
 GeoTIFF (read and write; needs rasterio, the ``geotiff`` extra)
     Band 1, a north-up, axis-aligned geotransform; square pixels in metres (a projected
     CRS, or none), or a geographic CRS (EPSG:4326 ...), which is projected like a NetCDF
@@ -64,8 +66,12 @@ _NAME_ROLES = {
 def read_field(path, variable: str | None = None, *, height: float | None = None,
                cell: float | None = None, crs=None, units: str | None = None,
                molar_mass: float | None = None, temperature: float | None = None,
-               pressure: float | None = None) -> Field:
+               pressure: float | None = None):
     """Read a concentration field (kg m-3) from a NetCDF, GeoTIFF or receptor-table file.
+
+    A NetCDF variable with a time dimension of several frames is read as a
+    :class:`~nbtrack.plume.FramedField` (:func:`nbtrack.plume.series.read_series`), else a
+    :class:`~nbtrack.plume.Field`.
 
     Parameters
     ----------
@@ -160,8 +166,10 @@ def units_factor(units, source: str | None = None, *, molar_mass: float | None =
 
 # --- NetCDF ------------------------------------------------------------------------
 def _read_netcdf(path: Path, variable: str | None, *, height=None, cell=None, crs=None, units=None,
-                 molar_mass=None, temperature=None, pressure=None) -> Field:
-    """Read and validate a NetCDF field (metres or latitude/longitude)."""
+                 molar_mass=None, temperature=None, pressure=None, time_index: int | None = None):
+    """Read and validate a NetCDF field (metres or latitude/longitude); frame ``time_index`` of a
+    time dimension, or, where the variable has several frames and no index is given, the whole
+    series as a :class:`~nbtrack.plume.FramedField` (:mod:`nbtrack.plume.series`)."""
     import xarray as xr
 
     src = str(path)
@@ -175,6 +183,15 @@ def _read_netcdf(path: Path, variable: str | None, *, height=None, cell=None, cr
         da, why = _pick_variable(ds, variable, roles, src)
         if why:
             notes.append(why)
+        frames = [str(d) for d in da.dims if roles.get(str(d)) == "t" and da.sizes[d] > 1]
+        if frames and time_index is None:
+            from .series import read_series
+
+            return read_series(path, ds, da, frames, _read_netcdf, variable, dict(
+                height=height, cell=cell, crs=crs, units=units, molar_mass=molar_mass,
+                temperature=temperature, pressure=pressure))
+        if frames:
+            da = da.isel({frames[0]: int(time_index)}, drop=True)
         da = _reduce_dims(da, ds, roles, height, src, notes)
         xdim, ydim = _horizontal(da, roles, src)
         geographic = _is_geographic(ds, xdim, ydim, roles, src)
@@ -311,9 +328,8 @@ def _reduce_dims(da, ds, roles, height, src: str, notes: list[str]):
     if times:
         d = times[0]
         raise InputError(f"{da.name}.dims", tuple(map(str, da.dims)),
-                         f"a steady field: dimension {d!r} holds {long[d]} time frames, and "
-                         "time-varying plumes are not supported yet; select one frame (or a time "
-                         "average) first", src)
+                         f"at most one time dimension ({d!r} holds {long[d]} more frames); select "
+                         "one index of it first", src)
     vertical = [d for d in long if roles.get(d) == "z"]
     others = {d: n for d, n in long.items() if d not in vertical}
     if others:
