@@ -19,6 +19,13 @@ Example sweep file::
     "control.formulation" = "fast"
     [vary]                                # each key adds a factor to the cross product
     "sampling.action_range" = [60.0, 90.0]
+    [vary."puff.wind"]                    # a table of named values: for lists and tables (schedules)
+    steady = [{t = 0.0, direction = 245.0}]
+    veer = [{t = 0.0, direction = 245.0}, {t = 23400.0, direction = 305.0, speed = 5.0}]
+
+A varied value that is a list or a table (a wind schedule) is best given in a table of named
+values: the names are what the run ids and the table's column show. Unnamed list values are
+numbered ``#1``, ``#2`` ... in the order given.
 
 A run's id is readable and ends in a hash of its fully resolved scenario, so rerunning a campaign
 skips exactly the runs whose results folder is complete (its ``run.json`` record checks out), and a changed setting makes
@@ -71,8 +78,8 @@ class SweepFile(BaseModel):
     seeds: tuple[int, ...] | int = Field(default=(1,), description=f"seeds, or a count n meaning 1..n "
                                          f"(at most {MAX_SEEDS})")
     set: dict[str, Any] = Field(default_factory=dict, description="dotted scenario fields set in every run")
-    vary: dict[str, tuple[Any, ...]] = Field(default_factory=dict,
-                                             description="dotted scenario field -> values to sweep")
+    vary: dict[str, tuple[Any, ...] | dict[str, Any]] = Field(
+        default_factory=dict, description="dotted scenario field -> values to sweep, or a table of named values")
 
     @field_validator("seeds")
     @classmethod
@@ -90,6 +97,11 @@ class SweepFile(BaseModel):
         bad = [k for k in v if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*", k)]
         if bad:
             raise ValueError(f"dotted scenario field names like \"control.horizon\" (not {bad[:3]})")
+        return v
+
+    @field_validator("set")
+    @classmethod
+    def _one_value(cls, v):
         nested = [k for k, value in v.items() if isinstance(value, dict)]
         if nested:
             raise ValueError(f"one value per dotted field, not a table (write \"{nested[0]}.FIELD\" = value)")
@@ -111,7 +123,19 @@ class SweepFile(BaseModel):
         empty = [k for k, values in v.items() if not values]
         if empty:
             raise ValueError(f"at least one value per key (empty: {empty})")
+        names = [n for values in v.values() if isinstance(values, dict) for n in values]
+        bad = [n for n in names if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,23}", n)]
+        if bad:
+            raise ValueError(f"value names of letters, digits, '.', '_', '+', '-' (at most 24; not {bad[:3]})")
         return v
+
+    def choices(self, key: str) -> tuple[list, list]:
+        """The values of varied field ``key`` and the names that stand for them in run ids and the table:
+        a table's names, scalars themselves, other lists numbered ``#1``, ``#2``..."""
+        values = self.vary[key]
+        if isinstance(values, dict):
+            return list(values.values()), list(values)
+        return list(values), [v if not isinstance(v, (list, tuple, dict)) else f"#{i + 1}" for i, v in enumerate(values)]
 
     @property
     def n_runs(self) -> int:
@@ -216,15 +240,16 @@ def plan(sweep: SweepFile, out: Path, base_dir: Path = Path("."), source: str = 
     import itertools
 
     keys = list(sweep.vary)
+    choices = [list(zip(*sweep.choices(k))) for k in keys]  # (value, name) pairs per key
     specs = []
     for src in sweep.scenarios:
         label, base = _base_scenario(src, base_dir)
-        for strategy, seed, values in itertools.product(sweep.strategies, sweep.seeds,
-                                                        itertools.product(*sweep.vary.values())):
-            varied = dict(zip(keys, values))
+        for strategy, seed, picked in itertools.product(sweep.strategies, sweep.seeds, itertools.product(*choices)):
+            varied = {k: value for k, (value, _) in zip(keys, picked)}
+            named = {k: name for k, (_, name) in zip(keys, picked)}
             resolved = _resolved(base, strategy, seed, {**sweep.set, **varied}, source)
-            rid = run_id(label, strategy, seed, varied, resolved)
-            params = {"scenario": label, "strategy": strategy, "seed": seed, **varied}
+            rid = run_id(label, strategy, seed, named, resolved)
+            params = {"scenario": label, "strategy": strategy, "seed": seed, **named}
             specs.append(RunSpec(rid, resolved, params, str(out / "runs" / rid)))
     ids = [s.run_id for s in specs]
     if len(set(ids)) != len(ids):

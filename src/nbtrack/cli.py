@@ -18,8 +18,18 @@ from .errors import NbtrackError, shorten
 def _add_plume(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plume", help="write the default (or a given) plume field and its picture")
     p.add_argument("field", nargs="?", help="a NetCDF/GeoTIFF field or a receptor table (CSV, AERMOD "
-                   "PLOTFILE) to show instead of the default")
-    p.add_argument("--out", type=Path, help="NetCDF file to write (CF-style, kg m-3)")
+                   "PLOTFILE) to show instead of the default; \"puff\": the default puff model")
+    p.add_argument("--scenario", type=Path, help="show the plume of this scenario TOML (its plume, [puff] "
+                   "section and plume_options)")
+    p.add_argument("--out", type=Path, help="NetCDF file to write (CF-style, kg m-3); a field in time "
+                   "writes its frames along a CF time dimension (--hours, --every, --window)")
+    g = p.add_argument_group("a field in time (the puff model, a NetCDF series)")
+    g.add_argument("--at", type=float, help="field time, s, of the frame shown and drawn (default: the "
+                   "scenario's plume_options.start_time, or 0)")
+    g.add_argument("--hours", type=float, default=6.5, help="length of the series --out writes, h (default 6.5)")
+    g.add_argument("--every", type=float, default=600.0, help="time between frames of --out, s (default 600)")
+    g.add_argument("--window", action="store_true", help="write each frame as the mean over the --every s "
+                   "before its time, with CF time_bnds (default: instantaneous frames)")
     p.add_argument("--png", type=Path, help="PNG picture to write (log scale, level contours)")
     p.add_argument("--geojson", type=Path, help="GeoJSON file of the true contours of the paper's levels "
                    "(lon/lat where the field is georeferenced, else metres)")
@@ -50,21 +60,32 @@ def _read_options(args: argparse.Namespace) -> dict:
 
 def _cmd_plume(args: argparse.Namespace) -> int:
     """Load (or generate) the field, print what the reader did and its level geometry, write outputs."""
+    import numpy as np
+
     from . import plume
+    from .errors import InputError
 
     for path, option, suffixes in ((args.out, "--out", (".nc", ".nc4", ".tif", ".tiff")),
                                    (args.png, "--png", (".png", ".pdf", ".svg")),
                                    (args.geojson, "--geojson", (".geojson", ".json"))):
         if path is not None:
             _output_file(path, option, suffixes)  # before any work: a bad name is one line, nothing written
-    if args.field:
-        fld = plume.read_field(args.field, **_read_options(args))
-        starts, source = None, None
+    series, start = _plume_in_time(args)
+    if series is not None and series.is_dynamic:
+        fld, starts, source = series.frame(start if args.at is None else args.at), None, None
+    elif series is not None:
+        fld, series, starts, source = series, None, None, None
     else:
         p = plume.DEFAULT_PLUME
         fld, starts, source = plume.default_plume(), plume.DEFAULT_START, (p.source_x, p.source_y)
     g = fld.grid
-    if args.field:
+    if series is not None:
+        span = series.span
+        print(f"{series.description}\n  in time: {'unbounded' if span is None else f'{span[0]:g}..{span[1]:g} s'}"
+              f"; shown at field time {start if args.at is None else args.at:g} s")
+        for note in series.notes:
+            print(f"  - {note}")
+    elif args.field:
         print(f"{args.field}: {g.nx} x {g.ny} cells of {g.dx:g} m over x {g.xmin:g}..{g.xmax:g} m, "
               f"y {g.ymin:g}..{g.ymax:g} m; max {fld.max:.3g} {fld.units}")
         for note in fld.notes:
@@ -81,7 +102,17 @@ def _cmd_plume(args: argparse.Namespace) -> int:
               f"{r.margin:.0f} m from the border, {r.width:.0f} m wide")
     if starts is not None:
         print("  start positions (m): " + ", ".join(f"({x:g}, {y:g})" for x, y in starts))
-    if args.out:
+    if args.out and series is not None:
+        from .plume.series import write_series
+
+        if not (args.hours > 0 and args.every > 0):
+            raise InputError("--hours/--every", (args.hours, args.every), "durations > 0")
+        times = start + np.arange(0.0, args.hours * 3600.0 + 1e-9, args.every)
+        if args.window:
+            times = times + args.every  # each mean covers the --every s before its time stamp
+        print(f"wrote {write_series(series, times, args.out, window=args.every if args.window else None)} "
+              f"({times.size} frames every {args.every:g} s)")
+    elif args.out:
         print(f"wrote {plume.write_field(fld, args.out)}")
     if args.png:
         from .plots import plot_field
@@ -92,6 +123,27 @@ def _cmd_plume(args: argparse.Namespace) -> int:
 
         print(f"wrote {write_field_contours(fld, args.geojson, plume.PAPER_LEVELS)}")
     return 0
+
+
+def _plume_in_time(args: argparse.Namespace):
+    """The field ``nbtrack plume`` is asked about (the scenario's, ``puff``, or a file; static or in
+    time) and the field time it starts at; ``(None, 0)`` for the default plume."""
+    from . import scenario as sc
+    from .sim import load_field
+
+    if args.scenario is not None:
+        scn = sc.load(args.scenario)
+    elif args.field == "puff":
+        scn = sc.paper_scenario().replace(plume="puff")
+    else:
+        scn = None
+    if scn is not None:
+        return load_field(scn), scn.plume_options.field_start
+    if args.field:
+        from .plume import read_field
+
+        return read_field(args.field, **_read_options(args)), 0.0
+    return None, 0.0
 
 
 # --- nbtrack run / scenario / animate -------------------------------------------------
