@@ -220,14 +220,21 @@ def _log_blend(lo, hi, w):
 # --- the mission's clock ------------------------------------------------------------------
 class Instant:
     """A field at one field time ``t`` s, seen as a static field by the samplers: ``at(x, y)``
-    and ``grid`` (what :func:`nbtrack.sampling.measure` asks of a field)."""
+    and ``grid`` (what :func:`nbtrack.sampling.measure` asks of a field). A point asked again (the
+    measurement, then the record of its true value) is answered from memory."""
 
     def __init__(self, field, t: float):
         self.field, self.t = field, float(t)
         self.grid = field.grid
+        self._known: dict[tuple[float, float], np.ndarray] = {}
 
     def at(self, x, y, t=None) -> np.ndarray:
-        return self.field.at(x, y, self.t)
+        if np.ndim(x) or np.ndim(y):
+            return self.field.at(x, y, self.t)
+        key = (float(x), float(y))
+        if key not in self._known:
+            self._known[key] = self.field.at(key[0], key[1], self.t)
+        return self._known[key]
 
 
 def at_time(field, t: float):

@@ -192,7 +192,8 @@ class Mission:
             self.pilot.cold_start()  # warm state is a function of the step index (checkpoints resume exactly)
         self._lose_vehicles()
         rec.reserve(k + 1)
-        self._record(k, team_step(self.vehicles, self.truth_now(), self.t, self.pilot, self._share))
+        truth = self.truth_now()
+        self._record(k, team_step(self.vehicles, truth, self.t, self.pilot, self._share), truth)
         self.k += 1
         rec.done = self.k
 
@@ -232,10 +233,10 @@ class Mission:
                                      self.record.comm)
         self.exchange.share_components(components(adj))
 
-    def _record(self, k: int, step: TeamStep) -> None:
-        """Step ``k``'s samples, solves, trajectory rows and pair metrics."""
+    def _record(self, k: int, step: TeamStep, truth) -> None:
+        """Step ``k``'s samples (their true values from ``truth``, the field at the step's time),
+        solves, trajectory rows and pair metrics."""
         rec, t, alive = self.record, self.t, self.alive
-        truth = self.truth_now()
         rec.record_samples((t, v, p.x, p.y, 10.0**z, float(truth.at(p.x, p.y)), self.vehicles[v].level)
                            for v, p, z in step.samples)
         for v, info in step.flight.solves:
@@ -445,7 +446,7 @@ def _evaluate(mission: Mission, out: Path | None) -> Result:
     values["faults"] = {"vehicles_lost": int((~mission.alive).sum()), **rec.comm}
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)
-    result = Result(scn, fld, rec, values, reconstruction_log10=final)
+    result = Result(scn, fld, rec, values, reconstruction_log10=final, plume=mission.field)
     if out is not None:
         result.out = write_folder(out, result)
         write_faults(out / "faults.json", rec)

@@ -17,7 +17,10 @@ from .recorder import Recorder
 
 @dataclass
 class Result:
-    """A finished (or stopped) run: its scenario, record, metrics and where it was written."""
+    """A finished (or stopped) run: its scenario, record, metrics and where it was written.
+
+    ``field`` is the truth at the run's end (``plume.frame(t_end)``: the field itself when static);
+    ``plume`` the field the run flew in (a :class:`~nbtrack.plume.PlumeField`; None: ``field``)."""
 
     scenario: Scenario
     field: Field
@@ -25,6 +28,7 @@ class Result:
     metrics: dict
     out: Path | None = None
     reconstruction_log10: np.ndarray | None = field(default=None, repr=False)
+    plume: object | None = field(default=None, repr=False)
 
     @property
     def levels(self) -> list[dict]:
