@@ -35,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 from nbtrack import scenario, sim  # noqa: E402
 from nbtrack.plume import PuffField  # noqa: E402
-from nbtrack.plume.series import write_series  # noqa: E402
+from nbtrack.plume import write_series  # noqa: E402
 
 from bench_plume_series import peak_mb  # noqa: E402  (this folder: the script's own)
 
@@ -53,19 +53,18 @@ class Timed:
     def __getattr__(self, name):
         return getattr(self._field, name)
 
-    def at(self, *args):
+    def _timed(self, fn, *args):
         t = time.perf_counter()
         try:
-            return self._field.at(*args)
+            return fn(*args)
         finally:
             self.seconds += time.perf_counter() - t
 
+    def at(self, *args):
+        return self._timed(self._field.at, *args)
+
     def frame(self, *args):
-        t = time.perf_counter()
-        try:
-            return self._field.frame(*args)
-        finally:
-            self.seconds += time.perf_counter() - t
+        return self._timed(self._field.frame, *args)
 
 
 def wall(scn):

@@ -46,7 +46,7 @@ def write(path: Path) -> float:
 
     from nbtrack.plume import DEFAULT_GRID, DEFAULT_PLUME, FramedField
     from nbtrack.plume.dynamic import CallableFrames
-    from nbtrack.plume.series import write_series
+    from nbtrack.plume import write_series
 
     times = np.arange(0.0, HOURS * 3600.0 + 1.0, EVERY)
     xx, yy = np.meshgrid(DEFAULT_GRID.x, DEFAULT_GRID.y)

@@ -9,7 +9,7 @@ from nbtrack.config import Puff, WindPoint
 from nbtrack.errors import InputError
 from nbtrack.grid import Grid
 from nbtrack.plume import PuffField, read_field
-from nbtrack.plume.series import write_series
+from nbtrack.plume import write_series
 
 GRID = Grid(5.0, 5.0, 10.0, 8, 6)
 

@@ -103,7 +103,7 @@ def _cmd_plume(args: argparse.Namespace) -> int:
     if starts is not None:
         print("  start positions (m): " + ", ".join(f"({x:g}, {y:g})" for x, y in starts))
     if args.out and series is not None:
-        from .plume.series import write_series
+        from .plume import write_series
 
         if not (args.hours > 0 and args.every > 0):
             raise InputError("--hours/--every", (args.hours, args.every), "durations > 0")

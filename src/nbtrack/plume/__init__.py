@@ -5,7 +5,8 @@
   ``frame(t)``, ``span``, ``is_dynamic``); :class:`FramedField` -- frames in time (:mod:`.dynamic`);
   :class:`PuffField` -- the embedded Gaussian puff model in a time-varying wind (:mod:`.puff`)
 - :func:`default_plume` -- the embedded Gaussian plume (:mod:`nbtrack.plume.gaussian`)
-- :func:`read_field`, :func:`write_field` -- NetCDF (CF-style) and GeoTIFF in and out
+- :func:`read_field`, :func:`write_field` -- NetCDF (CF-style) and GeoTIFF in and out;
+  :func:`write_series` -- a field in time as a CF NetCDF series (:mod:`.series` reads them)
 - :func:`read_table` -- receptor tables and AERMOD PLOTFILEs, gridded (:mod:`.points`)
 - :class:`GeoRef`, :func:`to_lonlat`, :func:`from_lonlat` -- a field's metres on Earth (:mod:`.geo`)
 - :func:`write_contours`, :func:`contours_geojson` -- super-level sets as GeoJSON (:mod:`.contours`)
@@ -28,7 +29,7 @@ from .gaussian import (
     start_positions,
 )
 from .geo import GeoRef, from_lonlat, to_lonlat
-from .io import read_field, write_field
+from .io import read_field, write_field, write_series
 from .points import grid_points, read_table
 from .puff import PuffField
 
@@ -41,5 +42,5 @@ __all__ = [
     "ListFrames", "PlumeField", "PuffField", "at_time", "span_warning",
     "briggs_sigmas", "contours_geojson", "default_plume", "from_lonlat", "gaussian_plume",
     "grid_points", "read_field", "read_table", "start_positions", "superlevel_geometry",
-    "to_lonlat", "write_contours", "write_field", "write_field_contours",
+    "to_lonlat", "write_contours", "write_field", "write_field_contours", "write_series",
 ]

@@ -150,6 +150,73 @@ def write_field(field: Field, path) -> Path:
     return path
 
 
+#: The time units :func:`write_series` writes (field time 0 = this date).
+SERIES_TIME_UNITS = "seconds since 2000-01-01 00:00:00"
+
+
+def write_series(field, times, path, *, window: float | None = None, window_samples: int = 5,
+                 dtype: str = "f8") -> Path:
+    """Write the frames of ``field`` (anything with ``frame(t)``) at field times ``times`` s into a CF
+    NetCDF ``path``, one frame at a time (module doc). With ``window`` (s), frame ``i`` is the mean of
+    ``window_samples`` frames over ``[t_i - window, t_i]`` (midpoint rule), time-stamped ``t_i`` with
+    ``time_bnds`` ``[t_i - window, t_i]``. ``dtype`` ``"f8"`` (lossless) or ``"f4"``. Times are written as
+    :data:`SERIES_TIME_UNITS`; :func:`read_field` reads the file back as a series
+    (:mod:`nbtrack.plume.series`). Returns the path."""
+    import netCDF4
+
+    from .dynamic import check_times
+
+    path = Path(path)
+    t = check_times(times, name="times")
+    if window is not None and not (np.isfinite(window) and window > 0):
+        raise InputError("window", window, "a window length > 0 s")
+    if int(window_samples) < 1:
+        raise InputError("window_samples", window_samples, "at least 1 frame per window")
+    if dtype not in ("f4", "f8"):
+        raise InputError("dtype", dtype, "'f4' or 'f8'")
+    if not path.parent.is_dir():
+        raise InputError("path", str(path), "a file in an existing folder")
+    grid = field.grid
+    skeleton = cf_dataset(grid, {}, getattr(field, "georef", None))
+    try:
+        nc = netCDF4.Dataset(path, "w", format="NETCDF4")
+    except OSError as exc:
+        raise InputError("path", str(path), f"a writable file ({exc})") from None
+    with nc:
+        nc.setncatts({**skeleton.attrs, "title": "nbtrack concentration field in time",
+                      "description": getattr(field, "description", "")})
+        nc.createDimension("time", None)
+        nc.createDimension("y", grid.ny)
+        nc.createDimension("x", grid.nx)
+        tv = nc.createVariable("time", "f8", ("time",))
+        tv.setncatts({"units": SERIES_TIME_UNITS, "calendar": "standard", "standard_name": "time", "axis": "T"})
+        if window is not None:
+            nc.createDimension("nv", 2)
+            tv.bounds = "time_bnds"
+            bv = nc.createVariable("time_bnds", "f8", ("time", "nv"))
+        for name in ("x", "y") + (("crs",) if "crs" in skeleton else ()):
+            var = skeleton[name]
+            v = nc.createVariable(name, var.dtype, var.dims)
+            v.setncatts(dict(var.attrs))
+            v[...] = var.values
+        cv = nc.createVariable("concentration", dtype, ("time", "y", "x"), zlib=False,
+                               chunksizes=(1, grid.ny, grid.nx))
+        cv.setncatts({"units": Field.units, "long_name": "ground-level mass concentration",
+                      "standard_name": "mass_concentration_in_air",
+                      **({"grid_mapping": "crs"} if "crs" in skeleton else {}),
+                      **({"cell_methods": "time: mean"} if window is not None else {})})
+        for i, ti in enumerate(t):
+            if window is None:
+                values = field.frame(float(ti)).values
+            else:
+                sub = ti - window + (np.arange(window_samples) + 0.5) * window / window_samples
+                values = np.mean([field.frame(float(s)).values for s in sub], axis=0)
+                bv[i] = (ti - window, ti)
+            cv[i] = values
+            tv[i] = ti
+    return path
+
+
 # --- units -------------------------------------------------------------------------
 def units_factor(units, source: str | None = None, *, molar_mass: float | None = None,
                  temperature: float | None = None, pressure: float | None = None) -> float:

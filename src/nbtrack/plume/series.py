@@ -16,9 +16,8 @@ time dimension of several frames):
 - Frames are read lazily, one ``isel`` slice at a time, through the same pipeline as a steady
   field (variable, height, units, projection), so a series costs a few frames of memory.
 
-Writing (:func:`write_series`): frames of any field in time at given times, streamed one at a
-time into a CF-1.8 NetCDF with an unlimited ``time`` dimension (``seconds since`` a reference
-date) and, for window means, ``time_bnds``.
+Writing: :func:`nbtrack.plume.io.write_series` (frames of any field in time streamed into a
+CF-1.8 NetCDF with an unlimited ``time`` dimension and, for window means, ``time_bnds``).
 """
 
 from __future__ import annotations
@@ -30,15 +29,12 @@ import numpy as np
 
 from ..errors import InputError
 from .dynamic import CallableFrames, FramedField, check_times
-from .field import Field
 
 #: Duration units accepted for a time coordinate without a reference date (factor to seconds).
 DURATION_UNITS = {**dict.fromkeys(("s", "sec", "secs", "second", "seconds"), 1.0),
                   **dict.fromkeys(("min", "mins", "minute", "minutes"), 60.0),
                   **dict.fromkeys(("h", "hr", "hrs", "hour", "hours"), 3600.0),
                   **dict.fromkeys(("d", "day", "days"), 86400.0)}
-#: The reference date :func:`write_series` writes (field time 0).
-REFERENCE = "seconds since 2000-01-01 00:00:00"
 
 
 def decode_seconds(values, units, calendar, src: str, name: str):
@@ -113,64 +109,3 @@ def _timedelta(seconds: float):
     import datetime
 
     return datetime.timedelta(seconds=float(seconds))
-
-
-def write_series(field, times, path, *, window: float | None = None, window_samples: int = 5,
-                 dtype: str = "f8") -> Path:
-    """Write the frames of ``field`` (anything with ``frame(t)``) at field times ``times`` s into a CF
-    NetCDF ``path``, one frame at a time (module doc). With ``window`` (s), frame ``i`` is the mean of
-    ``window_samples`` frames over ``[t_i - window, t_i]`` (midpoint rule), time-stamped ``t_i`` with
-    ``time_bnds`` ``[t_i - window, t_i]``. ``dtype`` ``"f8"`` (lossless) or ``"f4"``. Returns the path."""
-    import netCDF4
-
-    from .io import cf_dataset
-
-    path = Path(path)
-    t = check_times(times, name="times")
-    if window is not None and not (np.isfinite(window) and window > 0):
-        raise InputError("window", window, "a window length > 0 s")
-    if int(window_samples) < 1:
-        raise InputError("window_samples", window_samples, "at least 1 frame per window")
-    if dtype not in ("f4", "f8"):
-        raise InputError("dtype", dtype, "'f4' or 'f8'")
-    if not path.parent.is_dir():
-        raise InputError("path", str(path), "a file in an existing folder")
-    grid = field.grid
-    skeleton = cf_dataset(grid, {}, getattr(field, "georef", None))
-    try:
-        nc = netCDF4.Dataset(path, "w", format="NETCDF4")
-    except OSError as exc:
-        raise InputError("path", str(path), f"a writable file ({exc})") from None
-    with nc:
-        nc.setncatts({**skeleton.attrs, "title": "nbtrack concentration field in time",
-                      "description": getattr(field, "description", "")})
-        nc.createDimension("time", None)
-        nc.createDimension("y", grid.ny)
-        nc.createDimension("x", grid.nx)
-        tv = nc.createVariable("time", "f8", ("time",))
-        tv.setncatts({"units": REFERENCE, "calendar": "standard", "standard_name": "time", "axis": "T"})
-        if window is not None:
-            nc.createDimension("nv", 2)
-            tv.bounds = "time_bnds"
-            bv = nc.createVariable("time_bnds", "f8", ("time", "nv"))
-        for name in ("x", "y") + (("crs",) if "crs" in skeleton else ()):
-            var = skeleton[name]
-            v = nc.createVariable(name, var.dtype, var.dims)
-            v.setncatts(dict(var.attrs))
-            v[...] = var.values
-        cv = nc.createVariable("concentration", dtype, ("time", "y", "x"), zlib=False,
-                               chunksizes=(1, grid.ny, grid.nx))
-        cv.setncatts({"units": Field.units, "long_name": "ground-level mass concentration",
-                      "standard_name": "mass_concentration_in_air",
-                      **({"grid_mapping": "crs"} if "crs" in skeleton else {}),
-                      **({"cell_methods": "time: mean"} if window is not None else {})})
-        for i, ti in enumerate(t):
-            if window is None:
-                values = field.frame(float(ti)).values
-            else:
-                sub = ti - window + (np.arange(window_samples) + 0.5) * window / window_samples
-                values = np.mean([field.frame(float(s)).values for s in sub], axis=0)
-                bv[i] = (ti - window, ti)
-            cv[i] = values
-            tv[i] = ti
-    return path
