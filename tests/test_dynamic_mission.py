@@ -80,6 +80,8 @@ def test_a_netcdf_series_flies_like_the_embedded_model(small, tmp_path, capsys):
     for a, b in zip(embedded.metrics["levels"], from_file.metrics["levels"]):
         assert abs(a["f1"] - b["f1"]) < 0.05
     assert not any("held at its first/last frame" in w for w in from_file.metrics["warnings"])
+    run_args = cli.build_parser().parse_args(["run", str(small), "--plume", str(path)])
+    assert cli._resolved_scenario(run_args) == scn.replace(plume=str(path), puff=None)  # --plume replaces [puff]
     late = sim.run(scn.replace(plume=str(path), puff=None, plume_options={"start_time": 100.0}), steps=60)
     assert any("held at its first/last frame" in w for w in late.metrics["warnings"])
 

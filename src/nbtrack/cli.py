@@ -150,7 +150,8 @@ def _plume_in_time(args: argparse.Namespace):
 def _add_run(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="fly a mission (default: the paper's scenario on the embedded plume)")
     p.add_argument("scenario", nargs="?", type=Path, help="scenario TOML (default: the paper's)")
-    p.add_argument("--plume", help="NetCDF/GeoTIFF field to fly in instead of the scenario's")
+    p.add_argument("--plume", help="NetCDF/GeoTIFF field (or \"puff\", \"default\") to fly in instead of the "
+                   "scenario's")
     p.add_argument("--hours", type=float, help="simulated duration, h (default: the scenario's)")
     p.add_argument("--seed", type=int, help="seed (default: the scenario's)")
     p.add_argument("--formulation", choices=("paper", "fast"), help="MILP formulation")
@@ -174,6 +175,8 @@ def _resolved_scenario(args: argparse.Namespace):
         changes["seed"] = args.seed
     if args.plume is not None:
         changes["plume"] = str(args.plume)
+        if changes["plume"] != "puff":
+            changes["puff"] = None  # the scenario's puff model gives way to the file
     if _read_options(args):
         changes["plume_options"] = {**scn.plume_options.model_dump(), **_read_options(args)}
     if getattr(args, "formulation", None):
