@@ -6,8 +6,10 @@ NetCDF (read and write)
     (projected with pyproj and resampled, :mod:`nbtrack.plume.geo`). Axes are found by CF
     attributes (cf-xarray: ``axis``, ``standard_name``, ``units = degrees_north`` ...) and
     else by name. Length-1 dimensions (time, levels, z, band) are squeezed; a vertical
-    dimension with several heights needs ``height=``; several time frames are refused.
+    dimension with several heights needs ``height=``.
     Units: see :mod:`nbtrack.plume.units`.
+    A time dimension with several frames makes a field in time (:func:`nbtrack.plume.series.
+    read_series`: CF time units, ``time_bnds``, frames read lazily one at a time).
 GeoTIFF (read and write; needs rasterio, the ``geotiff`` extra)
     Band 1, a north-up, axis-aligned geotransform; square pixels in metres (a projected
     CRS, or none), or a geographic CRS (EPSG:4326 ...), which is projected like a NetCDF
@@ -64,8 +66,12 @@ _NAME_ROLES = {
 def read_field(path, variable: str | None = None, *, height: float | None = None,
                cell: float | None = None, crs=None, units: str | None = None,
                molar_mass: float | None = None, temperature: float | None = None,
-               pressure: float | None = None) -> Field:
+               pressure: float | None = None):
     """Read a concentration field (kg m-3) from a NetCDF, GeoTIFF or receptor-table file.
+
+    A NetCDF variable with a time dimension of several frames is read as a
+    :class:`~nbtrack.plume.FramedField` (:func:`nbtrack.plume.series.read_series`), else a
+    :class:`~nbtrack.plume.Field`.
 
     Parameters
     ----------
@@ -144,6 +150,73 @@ def write_field(field: Field, path) -> Path:
     return path
 
 
+#: The time units :func:`write_series` writes (field time 0 = this date).
+SERIES_TIME_UNITS = "seconds since 2000-01-01 00:00:00"
+
+
+def write_series(field, times, path, *, window: float | None = None, window_samples: int = 5,
+                 dtype: str = "f8") -> Path:
+    """Write the frames of ``field`` (anything with ``frame(t)``) at field times ``times`` s into a CF
+    NetCDF ``path``, one frame at a time (module doc). With ``window`` (s), frame ``i`` is the mean of
+    ``window_samples`` frames over ``[t_i - window, t_i]`` (midpoint rule), time-stamped ``t_i`` with
+    ``time_bnds`` ``[t_i - window, t_i]``. ``dtype`` ``"f8"`` (lossless) or ``"f4"``. Times are written as
+    :data:`SERIES_TIME_UNITS`; :func:`read_field` reads the file back as a series
+    (:mod:`nbtrack.plume.series`). Returns the path."""
+    import netCDF4
+
+    from .dynamic import check_times
+
+    path = Path(path)
+    t = check_times(times, name="times")
+    if window is not None and not (np.isfinite(window) and window > 0):
+        raise InputError("window", window, "a window length > 0 s")
+    if int(window_samples) < 1:
+        raise InputError("window_samples", window_samples, "at least 1 frame per window")
+    if dtype not in ("f4", "f8"):
+        raise InputError("dtype", dtype, "'f4' or 'f8'")
+    if not path.parent.is_dir():
+        raise InputError("path", str(path), "a file in an existing folder")
+    grid = field.grid
+    skeleton = cf_dataset(grid, {}, getattr(field, "georef", None))
+    try:
+        nc = netCDF4.Dataset(path, "w", format="NETCDF4")
+    except OSError as exc:
+        raise InputError("path", str(path), f"a writable file ({exc})") from None
+    with nc:
+        nc.setncatts({**skeleton.attrs, "title": "nbtrack concentration field in time",
+                      "description": getattr(field, "description", "")})
+        nc.createDimension("time", None)
+        nc.createDimension("y", grid.ny)
+        nc.createDimension("x", grid.nx)
+        tv = nc.createVariable("time", "f8", ("time",))
+        tv.setncatts({"units": SERIES_TIME_UNITS, "calendar": "standard", "standard_name": "time", "axis": "T"})
+        if window is not None:
+            nc.createDimension("nv", 2)
+            tv.bounds = "time_bnds"
+            bv = nc.createVariable("time_bnds", "f8", ("time", "nv"))
+        for name in ("x", "y") + (("crs",) if "crs" in skeleton else ()):
+            var = skeleton[name]
+            v = nc.createVariable(name, var.dtype, var.dims)
+            v.setncatts(dict(var.attrs))
+            v[...] = var.values
+        cv = nc.createVariable("concentration", dtype, ("time", "y", "x"), zlib=False,
+                               chunksizes=(1, grid.ny, grid.nx))
+        cv.setncatts({"units": Field.units, "long_name": "ground-level mass concentration",
+                      "standard_name": "mass_concentration_in_air",
+                      **({"grid_mapping": "crs"} if "crs" in skeleton else {}),
+                      **({"cell_methods": "time: mean"} if window is not None else {})})
+        for i, ti in enumerate(t):
+            if window is None:
+                values = field.frame(float(ti)).values
+            else:
+                sub = ti - window + (np.arange(window_samples) + 0.5) * window / window_samples
+                values = np.mean([field.frame(float(s)).values for s in sub], axis=0)
+                bv[i] = (ti - window, ti)
+            cv[i] = values
+            tv[i] = ti
+    return path
+
+
 # --- units -------------------------------------------------------------------------
 def units_factor(units, source: str | None = None, *, molar_mass: float | None = None,
                  temperature: float | None = None, pressure: float | None = None) -> float:
@@ -160,8 +233,10 @@ def units_factor(units, source: str | None = None, *, molar_mass: float | None =
 
 # --- NetCDF ------------------------------------------------------------------------
 def _read_netcdf(path: Path, variable: str | None, *, height=None, cell=None, crs=None, units=None,
-                 molar_mass=None, temperature=None, pressure=None) -> Field:
-    """Read and validate a NetCDF field (metres or latitude/longitude)."""
+                 molar_mass=None, temperature=None, pressure=None, time_index: int | None = None):
+    """Read and validate a NetCDF field (metres or latitude/longitude); frame ``time_index`` of a
+    time dimension, or, where the variable has several frames and no index is given, the whole
+    series as a :class:`~nbtrack.plume.FramedField` (:mod:`nbtrack.plume.series`)."""
     import xarray as xr
 
     src = str(path)
@@ -175,6 +250,15 @@ def _read_netcdf(path: Path, variable: str | None, *, height=None, cell=None, cr
         da, why = _pick_variable(ds, variable, roles, src)
         if why:
             notes.append(why)
+        frames = [str(d) for d in da.dims if roles.get(str(d)) == "t" and da.sizes[d] > 1]
+        if frames and time_index is None:
+            from .series import read_series
+
+            return read_series(path, ds, da, frames, _read_netcdf, variable, dict(
+                height=height, cell=cell, crs=crs, units=units, molar_mass=molar_mass,
+                temperature=temperature, pressure=pressure))
+        if frames:
+            da = da.isel({frames[0]: int(time_index)}, drop=True)
         da = _reduce_dims(da, ds, roles, height, src, notes)
         xdim, ydim = _horizontal(da, roles, src)
         geographic = _is_geographic(ds, xdim, ydim, roles, src)
@@ -311,9 +395,8 @@ def _reduce_dims(da, ds, roles, height, src: str, notes: list[str]):
     if times:
         d = times[0]
         raise InputError(f"{da.name}.dims", tuple(map(str, da.dims)),
-                         f"a steady field: dimension {d!r} holds {long[d]} time frames, and "
-                         "time-varying plumes are not supported yet; select one frame (or a time "
-                         "average) first", src)
+                         f"at most one time dimension ({d!r} holds {long[d]} more frames); select "
+                         "one index of it first", src)
     vertical = [d for d in long if roles.get(d) == "z"]
     others = {d: n for d, n in long.items() if d not in vertical}
     if others:
