@@ -284,21 +284,16 @@ class FastFormulation:
         p = self.params.control
         T, a, vm, N = p.sample_time, p.a_max, p.v_max, p.horizon
         cosg = float(np.cos(np.pi / p.n_gamma))
-
-        def radius(v: int) -> float:
-            s0 = float(np.hypot(st[v, 2], st[v, 3]))
-            steps = [s0] + [min(vm, s0 + j * T * a) for j in range(1, N - 1)]
-            return T * sum(steps) + (N - 1) * 0.5 * T * T * a + _SAFETY
-
-        r_own = radius(own)
-        for j in range(self.n):
-            if j == own:
-                continue
-            d = float(np.hypot(st[own, 0] - st[j, 0], st[own, 1] - st[j, 1]))
-            r = r_own + radius(j)
-            if not (d * cosg - r >= p.d_col_at_steps + p.eps and d + r <= p.d_com_face):
-                return False
-        return True
+        # reach radius of every vehicle: T (|v0| + sum_{j=1}^{N-2} min(v_max, |v0| + j T a_max))
+        # + (N - 1) T^2 a_max / 2, all vehicles at once
+        s0 = np.hypot(st[:, 2], st[:, 3])
+        steps = np.minimum(vm, s0[:, None] + np.arange(1, N - 1) * (T * a))
+        radius = T * (s0 + steps.sum(axis=1)) + (N - 1) * 0.5 * T * T * a + _SAFETY
+        d = np.hypot(st[:, 0] - st[own, 0], st[:, 1] - st[own, 1])
+        r = radius[own] + radius
+        ok = (d * cosg - r >= p.d_col_at_steps + p.eps) & (d + r <= p.d_com_face)
+        ok[own] = True
+        return bool(ok.all())
 
     def solve(self, states, targets, own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
         """Solve the step; returns the result and vehicle ``own``'s inputs (N, 2)."""

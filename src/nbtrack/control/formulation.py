@@ -16,6 +16,7 @@ vehicle's persistent solvers, shared by its formulations of every size.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from types import MappingProxyType
 from typing import Mapping, Protocol
 
@@ -54,6 +55,14 @@ class Models:
             templates = {n: FastTemplate(n, params) for n in sizes if n >= 2}
         return cls(params, MappingProxyType(subsystem), MappingProxyType(templates))
 
+    @classmethod
+    def shared(cls, params: MPCParams) -> "Models":
+        """The models of ``params`` (sizes 1..n_max, fast templates as the formulation needs),
+        built once per process and shared by every controller of those parameters: a campaign's
+        worker flies run after run without rebuilding them. They are read-only, so a run's
+        results do not depend on the runs before it in the process (tests/test_campaign.py)."""
+        return _shared_models(params)
+
     def model(self, n: int) -> SubsystemModel:
         """The paper-form model of ``n`` vehicles."""
         if n not in self.subsystem:
@@ -65,6 +74,11 @@ class Models:
         if n not in self.templates:
             raise InputError("subsystem size", n, f"one of the built fast sizes {sorted(self.templates)}")
         return self.templates[n]
+
+
+@lru_cache(maxsize=8)
+def _shared_models(params: MPCParams) -> Models:
+    return Models.build(params)
 
 
 class Formulation(Protocol):

@@ -57,8 +57,9 @@ def select_subsystem(v: int, positions: np.ndarray, comm_range: float, n_max: in
     ``comm_range`` (m) of it, nearest first (ties by index), at most ``n_max`` in all."""
     pos = np.asarray(positions, dtype=float).reshape(-1, 2)
     dist = np.hypot(*(pos - pos[v]).T)
-    others = [j for j in np.lexsort((np.arange(len(pos)), dist)) if j != v and dist[j] <= comm_range]
-    return np.array([v] + others[: n_max - 1], dtype=np.int64)
+    near = np.argsort(dist, kind="stable")  # nearest first, ties by index
+    near = near[(dist[near] <= comm_range) & (near != v)][: n_max - 1]
+    return np.concatenate(([v], near)).astype(np.int64)
 
 
 def brake_input(velocity: np.ndarray, params: MPCParams) -> np.ndarray:
@@ -171,11 +172,11 @@ class VehicleController:
 
 class DistributedMPC:
     """One :class:`VehicleController` per vehicle over the :class:`Models` of sizes 1..n_max,
-    built once here."""
+    built once per process for these parameters (:meth:`Models.shared`)."""
 
     def __init__(self, params: MPCParams | None = None):
         self.params = MPCParams() if params is None else params
-        self.models = Models.build(self.params)
+        self.models = Models.shared(self.params)
         self._controllers: dict[int, VehicleController] = {}
 
     def controller(self, v: int) -> VehicleController:
@@ -201,7 +202,7 @@ class DistributedMPC:
         # subsystem solve the same MILP and break ties (degenerate optima) the same way
         order = np.sort(idx)
         own = int(np.searchsorted(order, v))
-        return self.controller(v).control(st[order], tg[order], own, tuple(int(i) for i in idx))
+        return self.controller(v).control(st[order], tg[order], own, tuple(idx.tolist()))
 
     def step(self, states: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, list[SolveInfo]]:
         """Inputs (n, 2) of all vehicles for one time step, each from its own controller."""

@@ -263,9 +263,10 @@ class SubsystemModel:
         """MLD state x^0 from vehicle states (n, 4) and targets (n, 2)."""
         st = np.asarray(states, dtype=float).reshape(self.n, 4)
         tg = np.asarray(targets, dtype=float).reshape(self.n, 2)
-        if not (np.all(np.isfinite(st)) and np.all(np.isfinite(tg))):
+        x0 = np.concatenate([st.ravel(), tg.ravel()])
+        if not np.isfinite(x0).all():
             raise InputError("states", "non-finite", "finite states and targets")
-        return np.concatenate([st.ravel(), tg.ravel()])
+        return x0
 
     def counts(self) -> dict[str, int]:
         """Problem size: the paper's inequalities and binaries per step, and the totals."""

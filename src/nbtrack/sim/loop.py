@@ -26,6 +26,7 @@ import signal
 import threading
 import time
 from contextlib import contextmanager
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,12 @@ from .vehicle import MPCPilot, TeamStep, Vehicle, generators, team_step
 #: Distances within this of a limit count as meeting it, m (the solver's feasibility tolerance
 #: is 1e-7 on rows of order 1e3 m; a pair held at d_com lands at d_com + 1e-11 m).
 DISTANCE_TOL_M = 1e-6
+
+
+@lru_cache(maxsize=None)
+def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column indices of the pairs i < j of ``n`` vehicles (built once per team size)."""
+    return np.triu_indices(n, k=1)
 
 
 def load_field(scn: Scenario, plume: str | Path | None = None) -> Field:
@@ -231,7 +238,7 @@ class Mission:
         rec.trajectory[k] = np.column_stack([step.states, inputs, step.targets])
         rec.trajectory[k, ~alive] = np.nan
         p = step.states[alive, :2]
-        d = metrics.pair_distances(p)[np.triu_indices(p.shape[0], k=1)]
+        d = metrics.pair_distances(p)[_upper_pairs(p.shape[0])]
         rec.max_pair[k] = d.max() if d.size else 0.0
         rec.min_pair[k] = d.min() if d.size else np.inf
         rec.within_dcom[k] = bool(np.all(d <= self.scenario.control.d_com + DISTANCE_TOL_M))

@@ -1,0 +1,162 @@
+"""The controller's floor on a mission's own controller calls (issue 19), in one process.
+
+    python benchmarks/bench_floor.py --hours 1          # fly 1 h of the paper scenario, then replay
+    python benchmarks/bench_floor.py --hours 6.5 --levers
+
+1. Flies the default scenario for ``--hours`` and records the inputs of every controller call
+   (vehicle, all states, all targets: what :meth:`DistributedMPC.control` gets), with the loop's
+   wall time and the controller's time (the sum of the mission's ``solve_time_s``).
+2. Replays the calls in order through a fresh :class:`DistributedMPC` with the mission's cold-start
+   schedule (the controller as it is; each call's path, "alone" or coupled, is read from it).
+3. The floor: each "alone" call solved the cheapest exact way -- the vehicle's persistent
+   one-vehicle LP (the same model as the controller's), only the initial-state bounds changed
+   and HiGHS re-run from the previous basis, nothing read back; each coupled call costs what
+   the controller's replay took (the coupled steps as today). Cold starts are left out of the
+   floor (it is always hot).
+
+Prints the replayed controller time, the floor, their ratio, and the mission loop time over the
+floor (all from this one process), split by path. ``--levers`` adds, on the alone calls, the
+cost of each part of an alone solve (bare re-run, + reading the status and solution back, the
+controller's whole alone path) so each lever can be judged by what it can save at most.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+from nbtrack import scenario, sim
+from nbtrack.control import mpc as mpc_mod
+from nbtrack.control.highs import HighsModel
+from nbtrack.plume import default_plume
+
+
+def record_mission(hours: float) -> tuple[dict, list[tuple[int, np.ndarray, np.ndarray]], int]:
+    """Fly the default scenario; return its metrics, every controller call and cold-start period."""
+    calls: list[tuple[int, np.ndarray, np.ndarray]] = []
+    original = mpc_mod.DistributedMPC.control
+
+    def recording(self, v, states, targets):
+        calls.append((int(v), np.array(states, dtype=float), np.array(targets, dtype=float)))
+        return original(self, v, states, targets)
+
+    scn = scenario.paper_scenario()
+    scn = scn.replace(duration=hours * 3600, output={"progress": False})
+    mpc_mod.DistributedMPC.control = recording
+    try:
+        res = sim.run(scn, default_plume(), progress=False)
+    finally:
+        mpc_mod.DistributedMPC.control = original
+    m = dict(res.metrics)
+    m["controller_s"] = float(np.sum(res.record.solve_seconds))
+    return m, calls, int(scn.control.cold_start_steps)
+
+
+def replay(calls, params, n_vehicles: int, cold_steps: int) -> tuple[np.ndarray, list[str]]:
+    """The controller on the recorded calls (time per call, s, and its path)."""
+    ctl = mpc_mod.DistributedMPC(params)
+    times, paths = np.zeros(len(calls)), []
+    for i, (v, st, tg) in enumerate(calls):
+        if i % n_vehicles == 0 and i and (i // n_vehicles) % cold_steps == 0:
+            ctl.cold_start()
+        t0 = time.perf_counter()
+        _, info = ctl.control(v, st, tg)
+        times[i] = time.perf_counter() - t0
+        form = ctl.controller(v)._forms[info.subsystem_size]
+        paths.append(getattr(form, "last_path", "alone" if info.subsystem_size == 1 else "?"))
+    return times, paths
+
+
+def alone_levers(calls, alone: np.ndarray, params) -> dict[str, np.ndarray]:
+    """Per alone call, the time (s) of: the bare re-run (the floor), + status and objective,
+    + the solution read back; each on the vehicle's own persistent one-vehicle LP."""
+    models = mpc_mod.Models.build(params, sizes=(1,), fast=False)
+    milp, p = models.model(1).milp, params.control
+    x0c = np.ascontiguousarray(milp.x_cols[0], dtype=np.int32)
+    out = {k: np.zeros(int(alone.sum())) for k in ("bare re-run", "+ status, objective", "+ solution")}
+    for name in out:
+        lps: dict[int, HighsModel] = {}
+        j = 0
+        for (v, st, tg), is_alone in zip(calls, alone):
+            if not is_alone:
+                continue
+            lp = lps.setdefault(v, HighsModel(milp, time_limit_s=p.time_limit, mip_rel_gap=p.mip_rel_gap))
+            x0 = np.concatenate([st[v], tg[v]])
+            h = lp._h
+            t0 = time.perf_counter()
+            h.changeColsBounds(len(x0c), x0c, x0, x0)
+            h.run()
+            if name != "bare re-run":
+                h.getModelStatus()
+                h.getInfo()
+            if name == "+ solution":
+                np.array(h.getSolution().col_value)
+            out[name][j] = time.perf_counter() - t0
+            j += 1
+    return out
+
+
+def floor_of(calls, alone: np.ndarray, coupled_times: np.ndarray, params) -> np.ndarray:
+    """Per call the floor (s): bare hot re-run for alone calls, the controller's time for coupled."""
+    models = mpc_mod.Models.build(params, sizes=(1,), fast=False)
+    milp, p = models.model(1).milp, params.control
+    x0c = np.ascontiguousarray(milp.x_cols[0], dtype=np.int32)
+    lps: dict[int, HighsModel] = {}
+    out = np.where(alone, 0.0, coupled_times)
+    for i, (v, st, tg) in enumerate(calls):
+        if not alone[i]:
+            continue
+        lp = lps.setdefault(v, HighsModel(milp, time_limit_s=p.time_limit, mip_rel_gap=p.mip_rel_gap))
+        x0 = np.concatenate([st[v], tg[v]])
+        t0 = time.perf_counter()
+        lp._h.changeColsBounds(len(x0c), x0c, x0, x0)
+        lp._h.run()
+        out[i] = time.perf_counter() - t0
+    return out
+
+
+def ms(a: np.ndarray) -> str:
+    if len(a) == 0:
+        return "-"
+    return (f"{a.sum():7.2f} s in all, median {np.median(a) * 1e3:.3f} ms, p99 {np.percentile(a, 99) * 1e3:.3f} ms"
+            f" ({len(a)} calls)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--hours", type=float, default=1.0, help="simulated hours of the paper scenario")
+    ap.add_argument("--levers", action="store_true", help="also time the parts of an alone solve")
+    args = ap.parse_args()
+    print(f"load before {os.getloadavg()[0]:.2f}")
+    m, calls, cold = record_mission(args.hours)
+    scn = scenario.paper_scenario()
+    params = sim.loop.mpc_params(scn, default_plume())
+    n = len(scn.vehicles)
+    times, paths = replay(calls, params, n, cold)
+    alone = np.array([p == "alone" for p in paths])
+    floor = floor_of(calls, alone, times, params)
+    print(f"paper scenario {args.hours:g} h: {len(calls)} controller calls, {alone.sum()} alone, "
+          f"{(~alone).sum()} coupled")
+    print(f"  mission: loop {m['wall_s']:.2f} s, controller {m['controller_s']:.2f} s (its solve_time_s)")
+    print(f"  replay, controller: {ms(times)}")
+    print(f"      alone:   {ms(times[alone])}")
+    print(f"      coupled: {ms(times[~alone])}")
+    print(f"  floor:              {ms(floor)}")
+    print(f"      alone (bare hot re-run): {ms(floor[alone])}")
+    print(f"  controller replay / floor {times.sum() / floor.sum():.2f}; "
+          f"mission loop / floor {m['wall_s'] / floor.sum():.2f}; alone controller / alone floor "
+          f"{times[alone].sum() / max(floor[alone].sum(), 1e-12):.2f}")
+    if args.levers:
+        lev = alone_levers(calls, alone, params)
+        print("  alone calls, parts (same calls, same process):")
+        for name, t in lev.items():
+            print(f"    {name:22}: {ms(t)}")
+        print(f"    {'controller alone path':22}: {ms(times[alone])}")
+    print(f"load after {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
