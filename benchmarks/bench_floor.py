@@ -17,7 +17,9 @@
 Prints the replayed controller time, the floor, their ratio, and the mission loop time over the
 floor (all from this one process), split by path. ``--levers`` adds, on the alone calls, the
 cost of each part of an alone solve (bare re-run, + reading the status and solution back, the
-controller's whole alone path) so each lever can be judged by what it can save at most.
+controller's whole alone path) so each lever can be judged by what it can save at most, and the
+condensed formulation (:class:`~nbtrack.control.condensed.CondensedLP`) against the controller's
+uncondensed LP on the same calls.
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ import numpy as np
 
 from nbtrack import scenario, sim
 from nbtrack.control import mpc as mpc_mod
-from nbtrack.control.highs import HighsModel
+from nbtrack.control.condensed import CondensedLP
+from nbtrack.control.highs import HighsModel, HighsSolver
 from nbtrack.plume import default_plume
 
 
@@ -99,6 +102,29 @@ def alone_levers(calls, alone: np.ndarray, params) -> dict[str, np.ndarray]:
     return out
 
 
+def condensed_lever(calls, alone: np.ndarray, params) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per alone call, the time (s) of a whole solve (bounds, run, status, solution) on the
+    vehicle's persistent LP, uncondensed (:class:`HighsSolver`, as the controller) and condensed
+    (:class:`CondensedLP`); and how many first-input plans differ once quantised."""
+    models = mpc_mod.Models.build(params, sizes=(1,), fast=False)
+    mod, p = models.model(1), params.control
+    times, plans = {}, {}
+    for name, make in (("uncondensed", HighsSolver), ("condensed", CondensedLP)):
+        lps, t, us = {}, [], []
+        for (v, st, tg), is_alone in zip(calls, alone):
+            if not is_alone:
+                continue
+            lp = lps.setdefault(v, make(mod.milp, p.time_limit, p.mip_rel_gap))
+            x0 = mod.initial_state(st[v][None], tg[v][None])
+            t0 = time.perf_counter()
+            res = lp.solve(x0)
+            t.append(time.perf_counter() - t0)
+            us.append(mpc_mod.quantise(res.x[mod.milp.u_cols[:, :2]]))
+        times[name], plans[name] = np.array(t), us
+    differ = sum(not np.array_equal(a, b) for a, b in zip(plans["uncondensed"], plans["condensed"]))
+    return times["uncondensed"], times["condensed"], differ
+
+
 def floor_of(calls, alone: np.ndarray, coupled_times: np.ndarray, params) -> np.ndarray:
     """Per call the floor (s): bare hot re-run for alone calls, the controller's time for coupled."""
     models = mpc_mod.Models.build(params, sizes=(1,), fast=False)
@@ -155,6 +181,11 @@ def main() -> None:
         for name, t in lev.items():
             print(f"    {name:22}: {ms(t)}")
         print(f"    {'controller alone path':22}: {ms(times[alone])}")
+        unc, con, differ = condensed_lever(calls, alone, params)
+        print("  alone calls, condensed formulation (states eliminated; same calls, same process):")
+        print(f"    {'uncondensed LP solve':22}: {ms(unc)}")
+        print(f"    {'condensed LP solve':22}: {ms(con)}")
+        print(f"    first-input plans that differ once quantised: {differ} of {len(unc)}")
     print(f"load after {os.getloadavg()[0]:.2f}")
 
 

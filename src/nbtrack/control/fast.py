@@ -394,6 +394,8 @@ class RelaxedLP:
             raise AssertionError("the binaries of the template must be its d_cols, laid out by step")
         self._pos = np.full(m.n_cols, -1, dtype=np.int64)
         self._pos[self._bin] = np.arange(len(self._bin))
+        # where each com / colg / col binary sits among the binaries (the masks of a Pruning, raveled)
+        self._at = {name: self._pos[getattr(tpl, name).ravel()] for name in ("com_cols", "colg_cols", "col_cols")}
         self._x0 = m.x_cols[0].astype(np.int32)
         self._sum_rows = tpl.sum_rows.ravel().astype(np.int32)
         self._sum_ub = m.row_ub[self._sum_rows].astype(float)
@@ -416,14 +418,16 @@ class RelaxedLP:
             r, c = self._coef[i]
             h.change_coeff(r, c, float(vals[i]))
         self._coef_now = vals
-        lb = np.zeros(self.m.n_cols)
-        ub = np.zeros(self.m.n_cols)
-        ub[tpl.com_cols[pr.com_keep]] = 1.0
-        lb[tpl.com_cols[pr.com_one]] = ub[tpl.com_cols[pr.com_one]] = 1.0
-        lb[tpl.colg_cols] = ub[tpl.colg_cols] = 1.0        # fixed 1 unless kept
-        lb[tpl.colg_cols[pr.colg_keep]] = 0.0
-        ub[tpl.col_cols[pr.col_keep]] = 1.0
-        lb[tpl.col_cols[pr.col_one]] = ub[tpl.col_cols[pr.col_one]] = 1.0
+        # the binaries' bounds: free (0, 1) where kept, fixed to 1 where forced, else fixed to 0;
+        # every colg binary is fixed to 1 unless kept
+        at, nb = self._at, len(self._bin)
+        lb, ub = np.empty(nb), np.empty(nb)
+        lb[at["com_cols"]] = pr.com_one.ravel()
+        ub[at["com_cols"]] = (pr.com_keep | pr.com_one).ravel()
+        lb[at["colg_cols"]] = ~pr.colg_keep.ravel()
+        ub[at["colg_cols"]] = 1.0
+        lb[at["col_cols"]] = pr.col_one.ravel()
+        ub[at["col_cols"]] = (pr.col_keep | pr.col_one).ravel()
         maybe = (pr.col_keep | pr.col_one).ravel()
         # eq. 12 only where a collision is possible (elsewhere all b^gamma = 1, b_col = 0)
         rub = np.where(maybe, p.n_gamma - 1.0, np.inf)
@@ -431,7 +435,7 @@ class RelaxedLP:
         if diff.size:
             h.change_row_bounds(self._sum_rows[diff], np.full(len(diff), -np.inf), rub[diff])
             self._sum_ub = rub
-        return lb[self._bin], ub[self._bin]
+        return lb, ub
 
     def run(self, lb: np.ndarray, ub: np.ndarray) -> tuple[str, float, np.ndarray | None]:
         """Solve the relaxation with the binaries' bounds ``lb``/``ub``."""
