@@ -2,6 +2,7 @@
 
     python benchmarks/bench_floor.py --hours 1          # fly 1 h of the paper scenario, then replay
     python benchmarks/bench_floor.py --hours 6.5 --levers
+    python benchmarks/bench_floor.py --hours 1 --baseline /work/wt-base   # side by side with a checkout
 
 1. Flies the default scenario for ``--hours`` and records the inputs of every controller call
    (vehicle, all states, all targets: what :meth:`DistributedMPC.control` gets), with the loop's
@@ -25,8 +26,12 @@ uncondensed LP on the same calls.
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -58,19 +63,34 @@ def record_mission(hours: float) -> tuple[dict, list[tuple[int, np.ndarray, np.n
     return m, calls, int(scn.control.cold_start_steps)
 
 
-def replay(calls, params, n_vehicles: int, cold_steps: int) -> tuple[np.ndarray, list[str]]:
-    """The controller on the recorded calls (time per call, s, and its path)."""
+def replay(calls, params, n_vehicles: int, cold_steps: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """The controller on the recorded calls: time per call (s), the part of it in HiGHS runs
+    (s; every persistent model's ``run``), and its path."""
     ctl = mpc_mod.DistributedMPC(params)
-    times, paths = np.zeros(len(calls)), []
-    for i, (v, st, tg) in enumerate(calls):
-        if i % n_vehicles == 0 and i and (i // n_vehicles) % cold_steps == 0:
-            ctl.cold_start()
+    times, in_runs, paths = np.zeros(len(calls)), np.zeros(len(calls)), []
+    spent = [0.0]
+    original = HighsModel.run
+
+    def timed_run(self, time_limit_s):
         t0 = time.perf_counter()
-        _, info = ctl.control(v, st, tg)
-        times[i] = time.perf_counter() - t0
-        form = ctl.controller(v)._forms[info.subsystem_size]
-        paths.append(getattr(form, "last_path", "alone" if info.subsystem_size == 1 else "?"))
-    return times, paths
+        original(self, time_limit_s)
+        spent[0] += time.perf_counter() - t0
+
+    HighsModel.run = timed_run
+    try:
+        for i, (v, st, tg) in enumerate(calls):
+            if i % n_vehicles == 0 and i and (i // n_vehicles) % cold_steps == 0:
+                ctl.cold_start()
+            spent[0] = 0.0
+            t0 = time.perf_counter()
+            _, info = ctl.control(v, st, tg)
+            times[i] = time.perf_counter() - t0
+            in_runs[i] = spent[0]
+            form = ctl.controller(v)._forms[info.subsystem_size]
+            paths.append(getattr(form, "last_path", "alone" if info.subsystem_size == 1 else "?"))
+    finally:
+        HighsModel.run = original
+    return times, in_runs, paths
 
 
 def alone_levers(calls, alone: np.ndarray, params) -> dict[str, np.ndarray]:
@@ -144,6 +164,47 @@ def floor_of(calls, alone: np.ndarray, coupled_times: np.ndarray, params) -> np.
     return out
 
 
+def load_baseline(checkout: Path):
+    """Another checkout's package, imported beside this one as ``nbtrack_baseline`` (the package
+    imports itself relatively only, so both live in one process)."""
+    src = checkout / "src" / "nbtrack"
+    spec = importlib.util.spec_from_file_location("nbtrack_baseline", src / "__init__.py",
+                                                  submodule_search_locations=[str(src)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["nbtrack_baseline"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def side_by_side(calls, checkout: Path, n_vehicles: int, cold_steps: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """The recorded calls through the baseline's controller and this one's, alternating call by
+    call (which goes first alternates too), so both see the same machine load. Returns the time per
+    call (s) of each and the number of calls whose inputs differ."""
+    base = load_baseline(checkout)
+    bsc = importlib.import_module("nbtrack_baseline.scenario")
+    bloop = importlib.import_module("nbtrack_baseline.sim.loop")
+    bmpc = importlib.import_module("nbtrack_baseline.control.mpc")
+    bplume = importlib.import_module("nbtrack_baseline.plume")
+    del base
+    scn = scenario.paper_scenario()
+    ctls = {"baseline": bmpc.DistributedMPC(bloop.mpc_params(bsc.paper_scenario(), bplume.default_plume())),
+            "this": mpc_mod.DistributedMPC(sim.loop.mpc_params(scn, default_plume()))}
+    times = {k: np.zeros(len(calls)) for k in ctls}
+    differ = 0
+    for i, (v, st, tg) in enumerate(calls):
+        if i % n_vehicles == 0 and i and (i // n_vehicles) % cold_steps == 0:
+            for c in ctls.values():
+                c.cold_start()
+        order = ("baseline", "this") if i % 2 else ("this", "baseline")
+        u = {}
+        for name in order:
+            t0 = time.perf_counter()
+            u[name], _ = ctls[name].control(v, st, tg)
+            times[name][i] = time.perf_counter() - t0
+        differ += not np.array_equal(u["baseline"], u["this"])
+    return times["baseline"], times["this"], differ
+
+
 def ms(a: np.ndarray) -> str:
     if len(a) == 0:
         return "-"
@@ -155,13 +216,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0, help="simulated hours of the paper scenario")
     ap.add_argument("--levers", action="store_true", help="also time the parts of an alone solve")
+    ap.add_argument("--baseline", type=Path, help="another nbtrack checkout: replay the calls through its "
+                    "controller and this one's, alternating call by call, in this process")
     args = ap.parse_args()
     print(f"load before {os.getloadavg()[0]:.2f}")
     m, calls, cold = record_mission(args.hours)
     scn = scenario.paper_scenario()
     params = sim.loop.mpc_params(scn, default_plume())
     n = len(scn.vehicles)
-    times, paths = replay(calls, params, n, cold)
+    times, in_runs, paths = replay(calls, params, n, cold)
     alone = np.array([p == "alone" for p in paths])
     floor = floor_of(calls, alone, times, params)
     print(f"paper scenario {args.hours:g} h: {len(calls)} controller calls, {alone.sum()} alone, "
@@ -170,6 +233,9 @@ def main() -> None:
     print(f"  replay, controller: {ms(times)}")
     print(f"      alone:   {ms(times[alone])}")
     print(f"      coupled: {ms(times[~alone])}")
+    print(f"    of which in HiGHS runs: alone {in_runs[alone].sum():.2f} s, coupled {in_runs[~alone].sum():.2f} s"
+          f" (the rest is Python: alone {times[alone].sum() - in_runs[alone].sum():.2f} s, coupled "
+          f"{times[~alone].sum() - in_runs[~alone].sum():.2f} s)")
     print(f"  floor:              {ms(floor)}")
     print(f"      alone (bare hot re-run): {ms(floor[alone])}")
     print(f"  controller replay / floor {times.sum() / floor.sum():.2f}; "
@@ -186,6 +252,14 @@ def main() -> None:
         print(f"    {'uncondensed LP solve':22}: {ms(unc)}")
         print(f"    {'condensed LP solve':22}: {ms(con)}")
         print(f"    first-input plans that differ once quantised: {differ} of {len(unc)}")
+    if args.baseline:
+        tb, tt, differ = side_by_side(calls, args.baseline, n, cold)
+        print(f"  side by side with {args.baseline} (alternating call by call, this process):")
+        print(f"    baseline: {ms(tb)}")
+        print(f"    this:     {ms(tt)}")
+        print(f"    ratio this / baseline: total {tt.sum() / tb.sum():.3f}, median {np.median(tt) / np.median(tb):.3f};"
+              f" alone calls {tt[alone].sum() / tb[alone].sum():.3f}, coupled {tt[~alone].sum() / tb[~alone].sum():.3f};"
+              f" calls whose input differs: {differ}")
     print(f"load after {os.getloadavg()[0]:.2f}")
 
 

@@ -27,6 +27,7 @@ epsilon in eqs. 6, 10, 12) with far fewer binaries:
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, fields
 from functools import lru_cache
@@ -278,22 +279,30 @@ class FastFormulation:
     def _clearly_alone(self, st: np.ndarray, own: int) -> bool:
         """A cheap sufficient test that every pair with ``own`` is pruned whole: with
         reach radii R (speed disc at k = N-1), a pair at Euclidean distance D has
-        projections within D + R_i + R_j, and one of at least D cos(pi/n_gamma) - R_i - R_j."""
+        projections within D + R_i + R_j, and one of at least D cos(pi/n_gamma) - R_i - R_j.
+        Scalar arithmetic (a few vehicles: cheaper than arrays), stopping at the first pair."""
         if not self.decompose:
             return False
         p = self.params.control
-        T, a, vm, N = p.sample_time, p.a_max, p.v_max, p.horizon
-        cosg = float(np.cos(np.pi / p.n_gamma))
-        # reach radius of every vehicle: T (|v0| + sum_{j=1}^{N-2} min(v_max, |v0| + j T a_max))
-        # + (N - 1) T^2 a_max / 2, all vehicles at once
-        s0 = np.hypot(st[:, 2], st[:, 3])
-        steps = np.minimum(vm, s0[:, None] + np.arange(1, N - 1) * (T * a))
-        radius = T * (s0 + steps.sum(axis=1)) + (N - 1) * 0.5 * T * T * a + _SAFETY
-        d = np.hypot(st[:, 0] - st[own, 0], st[:, 1] - st[own, 1])
-        r = radius[own] + radius
-        ok = (d * cosg - r >= p.d_col_at_steps + p.eps) & (d + r <= p.d_com_face)
-        ok[own] = True
-        return bool(ok.all())
+        T, a, N = p.sample_time, p.a_max, p.horizon
+        vm, cosg = p.v_max, math.cos(math.pi / p.n_gamma)
+        rise = [j * T * a for j in range(1, N - 1)]
+        rest = (N - 1) * 0.5 * T * T * a + _SAFETY
+        rows = st.tolist()
+
+        def radius(v: int) -> float:
+            s0 = math.hypot(rows[v][2], rows[v][3])
+            return T * sum([s0] + [min(vm, s0 + r) for r in rise]) + rest
+
+        r_own, (xo, yo) = radius(own), rows[own][:2]
+        for j, row in enumerate(rows):
+            if j == own:
+                continue
+            d = math.hypot(xo - row[0], yo - row[1])
+            r = r_own + radius(j)
+            if not (d * cosg - r >= p.d_col_at_steps + p.eps and d + r <= p.d_com_face):
+                return False
+        return True
 
     def solve(self, states, targets, own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
         """Solve the step; returns the result and vehicle ``own``'s inputs (N, 2)."""

@@ -57,9 +57,8 @@ def select_subsystem(v: int, positions: np.ndarray, comm_range: float, n_max: in
     ``comm_range`` (m) of it, nearest first (ties by index), at most ``n_max`` in all."""
     pos = np.asarray(positions, dtype=float).reshape(-1, 2)
     dist = np.hypot(*(pos - pos[v]).T)
-    near = np.argsort(dist, kind="stable")  # nearest first, ties by index
-    near = near[(dist[near] <= comm_range) & (near != v)][: n_max - 1]
-    return np.concatenate(([v], near)).astype(np.int64)
+    others = [j for j in np.lexsort((np.arange(len(pos)), dist)) if j != v and dist[j] <= comm_range]
+    return np.array([v] + others[: n_max - 1], dtype=np.int64)
 
 
 def brake_input(velocity: np.ndarray, params: MPCParams) -> np.ndarray:
