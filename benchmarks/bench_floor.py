@@ -145,6 +145,42 @@ def condensed_lever(calls, alone: np.ndarray, params) -> tuple[np.ndarray, np.nd
     return times["uncondensed"], times["condensed"], differ
 
 
+#: HiGHS option sets tried on the alone LP (``--levers``): none may change a plan
+OPTION_LEVERS = {"presolve off": {"presolve": "off"}, "no scaling": {"simplex_scale_strategy": 0},
+                 "no cost perturbation": {"dual_simplex_cost_perturbation_multiplier": 0.0},
+                 "devex pricing": {"simplex_dual_edge_weight_strategy": 1},
+                 "primal simplex": {"simplex_strategy": 4}}
+
+
+def option_levers(calls, alone: np.ndarray, params) -> dict[str, tuple[np.ndarray, int]]:
+    """Per HiGHS option set (and the defaults), the bare hot re-run time (s) of every alone call and
+    how many first-input plans differ from the defaults' once quantised."""
+    models = mpc_mod.Models.build(params, sizes=(1,), fast=False)
+    mod, p = models.model(1), params.control
+    x0c = np.ascontiguousarray(mod.milp.x_cols[0], dtype=np.int32)
+    u0 = mod.milp.u_cols[:, :2]
+    out, ref = {}, None
+    for name, opts in {"defaults": {}, **OPTION_LEVERS}.items():
+        lps, t, us = {}, [], []
+        for (v, st, tg), is_alone in zip(calls, alone):
+            if not is_alone:
+                continue
+            if v not in lps:
+                lps[v] = HighsModel(mod.milp, time_limit_s=p.time_limit, mip_rel_gap=p.mip_rel_gap)
+                for key, value in opts.items():
+                    lps[v]._h.setOptionValue(key, value)
+            h = lps[v]._h
+            x0 = np.concatenate([st[v], tg[v]])
+            t0 = time.perf_counter()
+            h.changeColsBounds(len(x0c), x0c, x0, x0)
+            h.run()
+            t.append(time.perf_counter() - t0)
+            us.append(mpc_mod.quantise(np.array(h.getSolution().col_value)[u0]))
+        ref = us if ref is None else ref
+        out[name] = (np.array(t), sum(not np.array_equal(a, b) for a, b in zip(ref, us)))
+    return out
+
+
 def floor_of(calls, alone: np.ndarray, coupled_times: np.ndarray, params) -> np.ndarray:
     """Per call the floor (s): bare hot re-run for alone calls, the controller's time for coupled."""
     models = mpc_mod.Models.build(params, sizes=(1,), fast=False)
@@ -252,6 +288,9 @@ def main() -> None:
         print(f"    {'uncondensed LP solve':22}: {ms(unc)}")
         print(f"    {'condensed LP solve':22}: {ms(con)}")
         print(f"    first-input plans that differ once quantised: {differ} of {len(unc)}")
+        print("  alone calls, HiGHS options (bare hot re-run; plans differing from the defaults'):")
+        for name, (t, changed) in option_levers(calls, alone, params).items():
+            print(f"    {name:22}: {ms(t)}; {changed} plans differ")
     if args.baseline:
         tb, tt, differ = side_by_side(calls, args.baseline, n, cold)
         print(f"  side by side with {args.baseline} (alternating call by call, this process):")
