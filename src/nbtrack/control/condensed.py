@@ -11,13 +11,14 @@ other columns ``y`` (inputs, distances, epigraph variables)::
 Substituted into the inequality rows, the state bounds (the work area) and the cost, the problem
 is an LP in ``y`` alone whose *row bounds* move with ``x^0`` (``K x^0``); per solve only those
 bounds change and HiGHS re-runs from the previous basis. The feasible set in ``y`` and the cost
-are those of the original LP, so the optimum is the same (the tie-break of
-:func:`~nbtrack.control.subsystem.tie_break_weights` makes it unique), and the solution is
-returned as the original model's full column vector (states rebuilt from ``y``).
+are those of the original LP, so the optimum is the same, and the solution is returned as the
+original model's full column vector (states rebuilt from ``y``). Infinite state bounds make no
+rows; a row without a coefficient in ``y`` (a fact about ``x^0`` alone) is checked on the host.
 
-Rows that cannot bind are dropped where that is known a priori: a state bound that no feasible
-``y`` can reach is not a row here when it is infinite, and a row with all-zero coefficients in
-``y`` (a fact about ``x^0`` alone) is checked on the host instead of passed to HiGHS.
+Measured lever, not used by the controller (docs/control.md, "The floor and the levers";
+``benchmarks/bench_floor.py --levers``): on a mission's alone steps it was 1.37x slower than the
+uncondensed LP, and its plans differed from the uncondensed LP's in 29 of 8,257 steps once
+quantised (the tie-break makes the optimum unique only up to the solver's tolerances).
 """
 
 from __future__ import annotations

@@ -60,7 +60,7 @@ class Models:
         """The models of ``params`` (sizes 1..n_max, fast templates as the formulation needs),
         built once per process and shared by every controller of those parameters: a campaign's
         worker flies run after run without rebuilding them. They are read-only, so a run's
-        results do not depend on the runs before it in the process (tests/test_campaign.py)."""
+        results do not depend on the runs before it in the process (tests/test_process_reuse.py)."""
         return _shared_models(params)
 
     def model(self, n: int) -> SubsystemModel:
