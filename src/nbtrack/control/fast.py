@@ -27,6 +27,7 @@ epsilon in eqs. 6, 10, 12) with far fewer binaries:
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, fields
 from functools import lru_cache
@@ -278,23 +279,26 @@ class FastFormulation:
     def _clearly_alone(self, st: np.ndarray, own: int) -> bool:
         """A cheap sufficient test that every pair with ``own`` is pruned whole: with
         reach radii R (speed disc at k = N-1), a pair at Euclidean distance D has
-        projections within D + R_i + R_j, and one of at least D cos(pi/n_gamma) - R_i - R_j."""
+        projections within D + R_i + R_j, and one of at least D cos(pi/n_gamma) - R_i - R_j.
+        Scalar arithmetic (a few vehicles: cheaper than arrays), stopping at the first pair."""
         if not self.decompose:
             return False
         p = self.params.control
-        T, a, vm, N = p.sample_time, p.a_max, p.v_max, p.horizon
-        cosg = float(np.cos(np.pi / p.n_gamma))
+        T, a, N = p.sample_time, p.a_max, p.horizon
+        vm, cosg = p.v_max, math.cos(math.pi / p.n_gamma)
+        rise = [j * T * a for j in range(1, N - 1)]
+        rest = (N - 1) * 0.5 * T * T * a + _SAFETY
+        rows = st.tolist()
 
         def radius(v: int) -> float:
-            s0 = float(np.hypot(st[v, 2], st[v, 3]))
-            steps = [s0] + [min(vm, s0 + j * T * a) for j in range(1, N - 1)]
-            return T * sum(steps) + (N - 1) * 0.5 * T * T * a + _SAFETY
+            s0 = math.hypot(rows[v][2], rows[v][3])
+            return T * sum([s0] + [min(vm, s0 + r) for r in rise]) + rest
 
-        r_own = radius(own)
-        for j in range(self.n):
+        r_own, (xo, yo) = radius(own), rows[own][:2]
+        for j, row in enumerate(rows):
             if j == own:
                 continue
-            d = float(np.hypot(st[own, 0] - st[j, 0], st[own, 1] - st[j, 1]))
+            d = math.hypot(xo - row[0], yo - row[1])
             r = r_own + radius(j)
             if not (d * cosg - r >= p.d_col_at_steps + p.eps and d + r <= p.d_com_face):
                 return False
@@ -399,6 +403,8 @@ class RelaxedLP:
             raise AssertionError("the binaries of the template must be its d_cols, laid out by step")
         self._pos = np.full(m.n_cols, -1, dtype=np.int64)
         self._pos[self._bin] = np.arange(len(self._bin))
+        # where each com / colg / col binary sits among the binaries (the masks of a Pruning, raveled)
+        self._at = {name: self._pos[getattr(tpl, name).ravel()] for name in ("com_cols", "colg_cols", "col_cols")}
         self._x0 = m.x_cols[0].astype(np.int32)
         self._sum_rows = tpl.sum_rows.ravel().astype(np.int32)
         self._sum_ub = m.row_ub[self._sum_rows].astype(float)
@@ -421,14 +427,16 @@ class RelaxedLP:
             r, c = self._coef[i]
             h.change_coeff(r, c, float(vals[i]))
         self._coef_now = vals
-        lb = np.zeros(self.m.n_cols)
-        ub = np.zeros(self.m.n_cols)
-        ub[tpl.com_cols[pr.com_keep]] = 1.0
-        lb[tpl.com_cols[pr.com_one]] = ub[tpl.com_cols[pr.com_one]] = 1.0
-        lb[tpl.colg_cols] = ub[tpl.colg_cols] = 1.0        # fixed 1 unless kept
-        lb[tpl.colg_cols[pr.colg_keep]] = 0.0
-        ub[tpl.col_cols[pr.col_keep]] = 1.0
-        lb[tpl.col_cols[pr.col_one]] = ub[tpl.col_cols[pr.col_one]] = 1.0
+        # the binaries' bounds: free (0, 1) where kept, fixed to 1 where forced, else fixed to 0;
+        # every colg binary is fixed to 1 unless kept
+        at, nb = self._at, len(self._bin)
+        lb, ub = np.empty(nb), np.empty(nb)
+        lb[at["com_cols"]] = pr.com_one.ravel()
+        ub[at["com_cols"]] = (pr.com_keep | pr.com_one).ravel()
+        lb[at["colg_cols"]] = ~pr.colg_keep.ravel()
+        ub[at["colg_cols"]] = 1.0
+        lb[at["col_cols"]] = pr.col_one.ravel()
+        ub[at["col_cols"]] = (pr.col_keep | pr.col_one).ravel()
         maybe = (pr.col_keep | pr.col_one).ravel()
         # eq. 12 only where a collision is possible (elsewhere all b^gamma = 1, b_col = 0)
         rub = np.where(maybe, p.n_gamma - 1.0, np.inf)
@@ -436,7 +444,7 @@ class RelaxedLP:
         if diff.size:
             h.change_row_bounds(self._sum_rows[diff], np.full(len(diff), -np.inf), rub[diff])
             self._sum_ub = rub
-        return lb[self._bin], ub[self._bin]
+        return lb, ub
 
     def run(self, lb: np.ndarray, ub: np.ndarray) -> tuple[str, float, np.ndarray | None]:
         """Solve the relaxation with the binaries' bounds ``lb``/``ub``."""

@@ -171,11 +171,11 @@ class VehicleController:
 
 class DistributedMPC:
     """One :class:`VehicleController` per vehicle over the :class:`Models` of sizes 1..n_max,
-    built once here."""
+    built once per process for these parameters (:meth:`Models.shared`)."""
 
     def __init__(self, params: MPCParams | None = None):
         self.params = MPCParams() if params is None else params
-        self.models = Models.build(self.params)
+        self.models = Models.shared(self.params)
         self._controllers: dict[int, VehicleController] = {}
 
     def controller(self, v: int) -> VehicleController:
@@ -201,7 +201,7 @@ class DistributedMPC:
         # subsystem solve the same MILP and break ties (degenerate optima) the same way
         order = np.sort(idx)
         own = int(np.searchsorted(order, v))
-        return self.controller(v).control(st[order], tg[order], own, tuple(int(i) for i in idx))
+        return self.controller(v).control(st[order], tg[order], own, tuple(idx.tolist()))
 
     def step(self, states: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, list[SolveInfo]]:
         """Inputs (n, 2) of all vehicles for one time step, each from its own controller."""
