@@ -381,3 +381,12 @@ def test_plume_command_reads_an_aermod_file_with_crs(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "AERMOD" in out and "EPSG:32632" in out
     assert main(["plume", str(path), "--units", "furlongs"]) == 2
+
+
+@pytest.mark.parametrize("shift", [560.0, -380.0])
+def test_longitudes_off_the_earth_are_refused_naming_the_range(tmp_path, shift):
+    """Longitudes outside [-180, 360] degrees (found by the fuzz test: 568-578) are an InputError,
+    not a projection error from deep inside pyproj."""
+    lon, lat, v = latlon_plume(dlat=0.002, dlon=0.003)
+    with pytest.raises(InputError, match=r"longitude.*\[-180, 360\]"):
+        read_field(write(tmp_path, hysplit_ds(lon + shift, lat, v)))

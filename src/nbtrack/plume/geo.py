@@ -239,6 +239,8 @@ def _checked_lonlat(lon, lat, source: str | None) -> tuple[np.ndarray, np.ndarra
                          "strictly increasing or decreasing cell centres", source)
     if lat[0] < -90 or lat[-1] > 90:
         raise InputError("latitude", f"{lat[0]:g} .. {lat[-1]:g}", "degrees in [-90, 90]", source)
+    if lon[0] < -180 or lon[-1] > 360:
+        raise InputError("longitude", f"{lon[0]:g} .. {lon[-1]:g}", "degrees in [-180, 360]", source)
     if lon[-1] - lon[0] >= 360:
         raise InputError("longitude", f"{lon[0]:g} .. {lon[-1]:g}", "an area less than 360 degrees wide", source)
     return lon, lat
