@@ -120,6 +120,14 @@ class Control(Section):
     eps: float = Field(default=0.01, gt=0, lt=1, description="the paper's small epsilon of eqs. 6, 10, 12 "
                        "(m, and a count for eq. 12)")
     mip_rel_gap: float = Field(default=1e-7, ge=0, lt=1, description="relative MIP gap at which a solve may stop")
+    plans: Literal["auto", "on", "off"] = Field(
+        default="auto", description="communicated plans (docs/control.md, 'Safety by construction'): each "
+        "vehicle broadcasts its plan and keeps clear of the others' (collision-free and connected by "
+        "construction); auto: only for teams larger than n_max (the paper's team of 3 flies the paper's scheme)")
+    plan_delta: float = Field(default=5.0, gt=0, le=100, description="delta, m: how far a vehicle's new plan may "
+                              "move from its last communicated one at each instant (the margin others add)")
+    plan_max_age: int = Field(default=3, ge=1, le=50, description="A, steps: a received plan older than this is "
+                              "replaced by the sender's whole reachable set")
     cold_start_steps: int = Field(default=300, ge=1, le=1_000_000, description=(
         "the solvers restart cold every this many steps, so their warm state depends on the step index "
         "alone and a checkpoint at such a step resumes bit for bit (checkpoints are taken there)"))

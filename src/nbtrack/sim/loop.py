@@ -32,7 +32,8 @@ import numpy as np
 from tqdm import tqdm
 
 from .. import metrics
-from ..control import DistributedMPC, MPCParams
+from ..control import DistributedMPC, MPCParams, plans
+from ..control.plans import PlanCoordinator
 from ..errors import InputError
 from ..levels import ON_LEVEL_DECADES
 from ..mapping import Exchange
@@ -134,7 +135,9 @@ class Mission:
         self.vehicles = build_vehicles(scn, fld)
         self.fault_rng = faults.generator(scn.seed, n)
         self.exchange = Exchange([v.map for v in self.vehicles])
-        self.pilot = MPCPilot(DistributedMPC(mpc_params(scn, fld)), self.dt, n)
+        mpc = DistributedMPC(mpc_params(scn, fld))
+        coordinator = PlanCoordinator(mpc, [v.start for v in scn.vehicles]) if plans.active(mpc.params, n) else None
+        self.pilot = MPCPilot(mpc, self.dt, n, coordinator)
         self.record = Recorder(n, scn.steps)
         self.k = 0
         self.wall_s = 0.0  # wall time spent stepping, s (summed over resumed segments)
@@ -209,11 +212,13 @@ class Mission:
         scn = self.scenario
         alive = self.alive
         if alive.all() and not scn.faults.comm:
-            self.exchange.share(positions, scn.comm_range)
+            self.pilot.deliver(self.exchange.share(positions, scn.comm_range))
             return
         adj = faults.delivered_links(scn.faults, positions, alive, scn.comm_range, self.t, self.fault_rng,
                                      self.record.comm)
-        self.exchange.share_components(components(adj))
+        comps = components(adj)
+        self.exchange.share_components(comps)
+        self.pilot.deliver(comps)
 
     def _record(self, k: int, step: TeamStep) -> None:
         """Step ``k``'s samples, solves, trajectory rows and pair metrics."""

@@ -165,16 +165,26 @@ class MPCPilot:
     """The paper's pilot: every vehicle's own MILP (:class:`~nbtrack.control.DistributedMPC`), then the
     double integrator. A lost vehicle is in no subsystem (its position hidden at infinity) and stays put."""
 
-    def __init__(self, mpc, sample_time: float, n_vehicles: int):
+    def __init__(self, mpc, sample_time: float, n_vehicles: int, plans=None):
         self.mpc = mpc
         self.sample_time = float(sample_time)
         self.n_vehicles = int(n_vehicles)
+        #: the communicated plans (:class:`~nbtrack.control.plans.PlanCoordinator`) or None (the paper's scheme)
+        self.plans = plans
+
+    def deliver(self, components) -> None:
+        """This step's message exchange: the plans travel with the samples (the components of the links
+        that carried them)."""
+        if self.plans is not None:
+            self.plans.deliver(components)
 
     def fly(self, states: np.ndarray, targets: np.ndarray, alive: np.ndarray) -> Flight:
         n = states.shape[0]
         seen = states if alive.all() else np.where(alive[:, None], states, [np.inf, np.inf, 0.0, 0.0])
         inputs, solves = np.zeros((n, 2)), []
-        for v in np.flatnonzero(alive):
+        if self.plans is not None:
+            inputs, solves = self.plans.fly(states, seen, targets, alive)
+        for v in np.flatnonzero(alive) if self.plans is None else ():
             inputs[v], info = self.mpc.control(int(v), seen, targets)
             solves.append((int(v), info))
         moved = plant.step(states, inputs, self.sample_time)
@@ -187,7 +197,10 @@ class MPCPilot:
 
     def state_dict(self) -> dict:
         """Every vehicle's controller memory (its last plan and its age)."""
-        return {"controllers": [self.mpc.controller(v).state_dict() for v in range(self.n_vehicles)]}
+        out = {"controllers": [self.mpc.controller(v).state_dict() for v in range(self.n_vehicles)]}
+        if self.plans is not None:
+            out["plans"] = self.plans.state_dict()
+        return out
 
     def load_state(self, d: dict) -> None:
         """Restore what :meth:`state_dict` returned."""
@@ -195,6 +208,8 @@ class MPCPilot:
             raise ValueError(f"{self.n_vehicles} controllers expected, got {len(d['controllers'])}")
         for v, c in enumerate(d["controllers"]):
             self.mpc.controller(v).load_state(c)
+        if self.plans is not None:
+            self.plans.load_state(d["plans"])
 
 
 class StraightPilot:

@@ -1,0 +1,421 @@
+"""Communicated plans: collision-free and connected by construction for any team size (issue 17).
+
+Each vehicle broadcasts its plan (its positions over the horizon and a braking tail to rest) through
+the same lossy exchange as the samples; every vehicle keeps clear of the plans it holds and keeps its
+own new plan close to its own last one. docs/control.md, "Safety by construction", states the rules
+and the argument; in short, at step t vehicle i:
+
+- knows every vehicle's state (the state channel the faults already assume) and holds, for every j,
+  some plan ``P_j^s`` (stamp s <= t - 1, age a = t - s) that reached it;
+- is *bound* when some vehicle is within ``R_h`` of it or a spanning-tree partner beyond ``R_th``;
+  a bound vehicle solves its own LP with (i) compatibility ``|p_i^k - P_i^{t-1}(k)| <= delta_k`` at
+  every instant, (ii) for every j within ``R_c``: ``|p_i^k - P_j^s(k)| >= d + S_k(a) + TOL``, or, for a
+  plan older than ``A`` steps, against j's whole reachable set, and (iii) for tree partners
+  ``|p_i^k - P_j^s(k)| <= d_com - S_k(a) - TOL``; ``S_k(a) = sum_{m<a} delta_{k+m}`` is how far j's
+  plan can have moved since s;
+- a free vehicle (nobody near) solves exactly today's problem (:class:`~nbtrack.control.mpc.DistributedMPC`);
+- an infeasible or failed solve, or a plan that fails the exact re-check, follows the own
+  communicated plan (shifted); it never raises.
+
+A plan is the solve's N inputs plus a linear braking tail of K steps (``a = -v_N / (K T)``, inside the
+acceleration polygon), so every plan ends at rest and is followed exactly by the fallback.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import minimum_spanning_tree
+
+from ..errors import InputError
+from ..plant import step as plant_step
+from .backend import solve_once
+from .mpc import DistributedMPC, SolveInfo
+from .params import MPCParams
+from .subsystem import directions
+
+#: m added to every margin of the plan rules against the solver's tolerances; a solved plan is
+#: re-checked exactly (in floats) with half of it before it is flown
+TOL = 1e-3
+#: faces of the polygon P whose gauge ||w||_P = max_f (f . w) / cos(pi / 16) measures every plan
+#: distance (compatibility, collision, tree links): |w| <= ||w||_P <= |w| / cos(pi / 16). One norm for
+#: all rows, so a pair held exactly at its limit along a face can part again (no gap between the
+#: norm of the drift and the norm of the margin)
+FACES = 16
+COS_F = math.cos(math.pi / FACES)
+
+
+def gauge(w: np.ndarray) -> np.ndarray:
+    """||w||_P of vectors ``w`` (..., 2), m: the 16-gon's gauge (>= the Euclidean norm)."""
+    s, c = directions(FACES)
+    w = np.asarray(w, dtype=float)
+    return np.max(w[..., :1] * s + w[..., 1:2] * c, axis=-1) / COS_F
+
+
+def tail_steps(params: MPCParams) -> int:
+    """K: steps of the braking tail ``a = -v_N / (K T)``, the fewest with ``v_max / (K T) <= a_face``."""
+    c = params.control
+    return max(1, math.ceil(c.v_max / (c.sample_time * c.a_face) - 1e-12))
+
+
+def active(params: MPCParams, n_vehicles: int) -> bool:
+    """Whether a team of ``n_vehicles`` flies with communicated plans (``control.plans``)."""
+    mode = params.control.plans
+    return mode == "on" or (mode == "auto" and n_vehicles > params.control.n_max)
+
+
+@dataclass(frozen=True)
+class PlanRules:
+    """The constants of the rules (m, steps); docs/control.md gives their derivation."""
+
+    N: int
+    K: int
+    T: float
+    deltas: np.ndarray   # (L,) delta_k, k = 1..L
+    d: float             # the collision distance at the steps in ||.||_P: d_col_at_steps / cos(pi/16)
+    d_com: float         # the tree links' limit in ||.||_P (<= d_com Euclidean)
+    A: int
+    rho: float           # most any plan moves from the current position: L v_max T
+    R_c: float           # a pair farther apart cannot come within d
+    R_h: float           # within this a vehicle is bound (compatibility on)
+    R_t: float           # a tree link closer than this cannot exceed d_com
+    R_th: float          # a tree link beyond this binds both ends
+
+    @property
+    def L(self) -> int:
+        return self.N + self.K
+
+    @classmethod
+    def of(cls, params: MPCParams) -> "PlanRules":
+        c = params.control
+        N, K, T = c.horizon, tail_steps(params), c.sample_time
+        k = np.arange(1, N + K + 1, dtype=float)
+        # delta_k <= half of what a vehicle at rest can move in k steps (a_face (kT)^2 / 2), so a pair
+        # held exactly at d can still part: both may move delta_k away from the other's old plan
+        deltas = np.minimum(c.plan_delta, 0.25 * c.a_face * T * T * k * k)
+        rho = (N + K) * c.v_max * T
+        d = c.d_col_at_steps / COS_F   # ||w||_P >= d  =>  |w| >= d_col_at_steps
+        A = c.plan_max_age
+        R_c = 2 * rho + c.d_col_at_steps + TOL     # Euclidean: ||w||_P >= |w|
+        R_h = R_c + 2 * c.v_max * T * (A - 1)
+        d_com = c.d_com                             # ||w||_P <= d_com  =>  |w| <= d_com
+        R_t = (d_com - A * c.plan_delta - TOL) * COS_F - 2 * rho
+        R_th = R_t - 2 * c.v_max * T * (A - 1)
+        if R_th <= R_h:
+            raise InputError("control.d_com", c.d_com, f"> {R_h + 2 * rho + A * c.plan_delta + 2 * c.v_max * T * A:.6g} m "
+                             "for communicated plans (control.plans): the tree links' zone must lie beyond the "
+                             "collision zone (or smaller plan_delta, plan_max_age, horizon)")
+        return cls(N, K, T, deltas, d, d_com, A, rho, R_c, R_h, R_t, R_th)
+
+    def drift(self, age: int) -> np.ndarray:
+        """S_k(age) (L,): how far a plan ``age`` steps old can be from its sender's current plan at
+        instant k of the current plan: ``sum_{m=0}^{age-1} delta_{min(k+m, L)}``."""
+        L = self.L
+        idx = np.minimum(np.arange(L)[:, None] + np.arange(max(age, 0))[None, :], L - 1)
+        return self.deltas[idx].sum(axis=1)
+
+
+def extend(state: np.ndarray, inputs: np.ndarray, rules: PlanRules) -> tuple[np.ndarray, np.ndarray]:
+    """The plan flown from ``state`` (4,) by ``inputs`` (N', 2) and the braking tail: its inputs
+    (N' + K, 2) and positions (N' + K, 2) at the instants after each input (the double integrator of
+    :func:`nbtrack.plant.step`, so the fallback that applies these inputs flies exactly these positions)."""
+    st = np.asarray(state, dtype=float).reshape(1, 4)
+    us, pos = [], []
+    for u in np.asarray(inputs, dtype=float).reshape(-1, 2):
+        st = plant_step(st, u, rules.T)
+        us.append(u.copy())
+        pos.append(st[0, :2].copy())
+    brake = -st[0, 2:] / (rules.K * rules.T)
+    for _ in range(rules.K):
+        st = plant_step(st, brake, rules.T)
+        us.append(brake.copy())
+        pos.append(st[0, :2].copy())
+    return np.array(us), np.array(pos)
+
+
+def spanning_tree(starts: np.ndarray) -> list[tuple[int, int]]:
+    """The agreed tree: the Euclidean minimum spanning tree of the start positions (every vehicle
+    knows them from the mission plan), links ``(i, j)`` with i < j."""
+    p = np.asarray(starts, dtype=float).reshape(-1, 2)
+    if len(p) < 2:
+        return []
+    d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+    mst = minimum_spanning_tree(sp.csr_array(np.where(d > 0, d, 1e-9) * (1 - np.eye(len(p))))).tocoo()
+    return sorted((int(min(i, j)), int(max(i, j))) for i, j in zip(mst.row, mst.col))
+
+
+class PlanBook:
+    """Which plan of each vehicle each vehicle holds: ``held[i, j]`` is the stamp (the step it was made
+    at; -1 the start at rest) of j's plan that i holds; ``versions[j][s]`` its positions (L, 2) at
+    the instants s + 1 .. s + L (at rest afterwards)."""
+
+    def __init__(self, starts: np.ndarray, L: int):
+        p = np.asarray(starts, dtype=float).reshape(-1, 2)
+        self.n, self.L = len(p), int(L)
+        self.held = np.full((self.n, self.n), -1, dtype=np.int64)
+        self.versions: list[dict[int, np.ndarray]] = [{-1: np.repeat(p[j][None], L, axis=0)} for j in range(self.n)]
+
+    def at(self, i: int, j: int, t: int) -> tuple[np.ndarray, int]:
+        """j's plan as i holds it, at the instants t + 1 .. t + L (L, 2), and its stamp."""
+        s = int(self.held[i, j])
+        idx = np.clip(t + np.arange(self.L) - s, 0, self.L - 1)
+        return self.versions[j][s][idx], s
+
+    def publish(self, j: int, stamp: int, positions: np.ndarray) -> None:
+        """j's new plan (positions at stamp + 1 .. stamp + L); j holds it at once."""
+        self.versions[j][int(stamp)] = np.asarray(positions, dtype=float).reshape(self.L, 2).copy()
+        self.held[j, j] = int(stamp)
+
+    def deliver(self, components) -> None:
+        """Every member of each component (of the links that carried this step's messages) gets, for
+        every vehicle, the newest plan any member holds (multi-hop relay, as the samples)."""
+        for comp in components:
+            if len(comp) > 1:
+                c = np.asarray(comp)
+                self.held[c] = self.held[c].max(axis=0)[None, :]
+        for j in range(self.n):  # forget versions nobody holds
+            keep = set(self.held[:, j].tolist())
+            for s in [s for s in self.versions[j] if s not in keep]:
+                del self.versions[j][s]
+
+    def state_dict(self) -> dict:
+        return {"held": self.held.copy(),
+                "versions": [{"stamps": np.array(sorted(v), dtype=np.int64),
+                              "positions": np.array([v[s] for s in sorted(v)])} for v in self.versions]}
+
+    def load_state(self, d: dict) -> None:
+        held = np.asarray(d["held"])
+        if held.shape != (self.n, self.n):
+            raise InputError("plans.held", held.shape, f"({self.n}, {self.n})")
+        self.held = held.astype(np.int64).copy()
+        self.versions = [{int(s): np.asarray(p, dtype=float).reshape(self.L, 2).copy()
+                          for s, p in zip(np.asarray(v["stamps"]).ravel(), np.asarray(v["positions"]))}
+                         for v in d["versions"]]
+
+
+@dataclass
+class Keep:
+    """One neighbour's rows at the instants k = 1..L: ``centre`` (L, 2) and ``bound`` (L,), m.
+    ``outside``: keep ``|p^k - centre_k| >= bound_k``; else ``<= bound_k`` (a tree link)."""
+
+    vehicle: int
+    centre: np.ndarray
+    bound: np.ndarray
+    outside: bool
+
+
+class PlanCoordinator:
+    """The team's communicated plans and the rules each vehicle's controller follows with them.
+
+    ``mpc``: the team's :class:`DistributedMPC` (today's solve for free vehicles, the fallback);
+    ``starts`` (n, 2): the start positions (the initial plans at rest and the agreed tree).
+    """
+
+    def __init__(self, mpc: DistributedMPC, starts: np.ndarray):
+        self.mpc, self.params = mpc, mpc.params
+        self.rules = PlanRules.of(self.params)
+        starts = np.asarray(starts, dtype=float).reshape(-1, 2)
+        self.n = len(starts)
+        self.book = PlanBook(starts, self.rules.L)
+        self.tree = spanning_tree(starts)
+        self.k = 0
+        self.lost_at = np.full(self.n, -1, dtype=np.int64)
+        self.counts = {"bound_steps": 0, "plan_fallbacks": 0, "reach_set_rows": 0}
+        one = mpc.models.model(1)
+        self._one = one
+        s, c = directions(FACES)
+        self._dirs = np.column_stack([s, c])
+
+    # --- one step of the team ----------------------------------------------------------------------
+    def fly(self, states: np.ndarray, seen: np.ndarray, targets: np.ndarray,
+            alive: np.ndarray) -> tuple[np.ndarray, list]:
+        """Every live vehicle's input (n, 2) and ``(vehicle, SolveInfo)``; then the new plans are published
+        (all after the solves, so each vehicle of this step used the plans of the steps before)."""
+        t = self.k
+        self.lost_at[(~alive) & (self.lost_at < 0)] = t
+        inputs, solves, new = np.zeros((self.n, 2)), [], {}
+        for v in np.flatnonzero(alive):
+            inputs[v], info, new[int(v)] = self.control(int(v), states, seen, targets, alive, t)
+            solves.append((int(v), info))
+        for v, pos in new.items():
+            self.book.publish(v, t, pos)
+        self.k += 1
+        return inputs, solves
+
+    def deliver(self, components) -> None:
+        """This step's message exchange (see :meth:`PlanBook.deliver`)."""
+        self.book.deliver(components)
+
+    def control(self, v: int, states, seen, targets, alive, t: int):
+        """Vehicle ``v``'s input, SolveInfo and its new communicated plan (L, 2)."""
+        x = np.asarray(states[v], dtype=float)
+        dist = np.hypot(seen[:, 0] - x[0], seen[:, 1] - x[1])
+        for j in np.flatnonzero(~alive):  # a lost vehicle: where its last plan (at rest) holds it
+            dist[j] = float(np.hypot(*(self.book.at(v, int(j), t)[0][0] - x[:2])))
+        others = alive.copy()
+        others[v] = False
+        partners = [j if i == v else i for i, j in self.tree if v in (i, j)]
+        partners = [j for j in partners if alive[j]]
+        others[~alive] = True
+        others[v] = False
+        bound = bool(np.any(dist[others] <= self.rules.R_h)) or any(dist[j] >= self.rules.R_th for j in partners)
+        ctrl = self.mpc.controller(v)
+        if not bound:
+            u, info = self.mpc.control(v, seen, targets)
+            return u, info, self._after(v, x, ctrl, info, t)
+        self.counts["bound_steps"] += 1
+        t0 = time.perf_counter()
+        keeps = self._keeps(v, x, seen, dist, alive, partners, t)
+        own, _ = self.book.at(v, v, t)
+        status, inputs, obj = self._solve(x, np.asarray(targets[v], dtype=float), own, keeps)
+        if inputs is not None:
+            ext, pos = extend(x, inputs, self.rules)
+            if self._check(pos, own, keeps):
+                ctrl._plan, ctrl._age = ext, 0
+                return ext[0].copy(), SolveInfo(status, obj, time.perf_counter() - t0, False, None, 1, 0, (v,)), pos
+            status = f"{status}, re-check failed"
+        self.counts["plan_fallbacks"] += 1
+        u, reason = ctrl._fallback(x[2:], status)
+        info = SolveInfo(status, float("nan"), time.perf_counter() - t0, True, reason, 1, 0, (v,))
+        return u, info, self._shifted(v, x, ctrl, u, t)
+
+    def _after(self, v: int, x: np.ndarray, ctrl, info: SolveInfo, t: int) -> np.ndarray:
+        """A free vehicle's communicated plan after today's step: the solve's inputs and the tail."""
+        if not info.fallback and ctrl._plan is not None:
+            ext, pos = extend(x, ctrl._plan[: self.rules.N], self.rules)
+            ctrl._plan, ctrl._age = ext, 0
+            return pos
+        return self._shifted(v, x, ctrl, None, t)
+
+    def _shifted(self, v: int, x: np.ndarray, ctrl, u, t: int) -> np.ndarray:
+        """The communicated plan after a fallback: the own last plan (shifted), which the fallback flies;
+        if the fallback had to brake instead, the braking flight from here."""
+        own, _ = self.book.at(v, v, t)
+        if ctrl._plan is not None:
+            return own
+        # braking (the shifted plan was not admissible): communicate what is flown now
+        u = np.zeros(2) if u is None else np.asarray(u, dtype=float)
+        ext, pos = extend(x, u[None], self.rules)
+        ctrl._plan, ctrl._age = ext, 0
+        return pos
+
+    # --- the rows -------------------------------------------------------------------------------------
+    def _keeps(self, v: int, x, seen, dist, alive, partners, t: int) -> list[Keep]:
+        r = self.rules
+        out = []
+        for j in range(self.n):
+            if j == v:
+                continue
+            lost = not alive[j]
+            plan, s = self.book.at(v, j, t)
+            # a lost vehicle never replans again: honour its last plan with the drift it had time for
+            age = int(np.clip(self.lost_at[j] - s, 1, r.A)) if lost else t - s
+            near = dist[j] <= r.R_c
+            tree = j in partners and dist[j] >= r.R_t
+            if not (near or tree):
+                continue
+            if age <= r.A:
+                centre, spread = plan, r.drift(age)
+            else:  # too old: j's whole reachable set from its current state
+                centre, spread = self._reach(np.asarray(seen[j], dtype=float))
+                self.counts["reach_set_rows"] += 1
+            if near:
+                out.append(Keep(j, centre, r.d + spread + TOL, True))
+            if tree:
+                out.append(Keep(j, centre, r.d_com - spread - TOL, False))
+        return out
+
+    def _reach(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (L, 2) and radii (L,) of discs holding every position the vehicle can reach at the
+        instants 1..L: the smaller of the acceleration disc (x + kTv, a_max (kT)^2 / 2) and the speed
+        disc (x, k T v_max)."""
+        c, r = self.params.control, self.rules
+        k = np.arange(1, r.L + 1, dtype=float)[:, None]
+        acc_c = state[:2] + k * r.T * state[2:]
+        acc_r = 0.5 * c.a_max * (k[:, 0] * r.T) ** 2
+        spd_r = k[:, 0] * r.T * c.v_max
+        use_acc = acc_r <= spd_r
+        centre = np.where(use_acc[:, None], acc_c, state[:2][None])
+        return centre, np.where(use_acc, acc_r, spd_r) / COS_F + 1e-9   # radius in ||.||_P
+
+    def _solve(self, x, target, own, keeps: list[Keep]):
+        """The own LP with the plan rows; (status, inputs (N, 2) or None, objective)."""
+        c, r, m = self.params.control, self.rules, self._one.milp
+        if not np.all(np.isfinite(target)):
+            return "no target", None, float("nan")
+        x0 = self._one.initial_state(x[None], target[None])
+        xc = m.x_cols
+        rows, cols, vals, lo, hi = [], [], [], [], []
+
+        def add(k: int, direction: np.ndarray, low: float, high: float) -> None:
+            """A row ``low <= direction . p^k <= high`` (k = 1..L; tail instants through p_N, v_N)."""
+            rid = len(lo)
+            if k <= r.N:
+                rows.extend((rid, rid))
+                cols.extend((xc[k, 0], xc[k, 1]))
+                vals.extend(direction)
+            else:
+                mm = k - r.N
+                g = r.T * (mm - mm * mm / (2.0 * r.K))
+                rows.extend((rid,) * 4)
+                cols.extend((xc[r.N, 0], xc[r.N, 1], xc[r.N, 2], xc[r.N, 3]))
+                vals.extend((direction[0], direction[1], g * direction[0], g * direction[1]))
+            lo.append(low)
+            hi.append(high)
+
+        F = self._dirs
+        for k in range(1, r.L + 1):  # compatibility: ||p^k - own_k||_P <= delta_k
+            for e in F:
+                add(k, e, -np.inf, float(e @ own[k - 1]) + r.deltas[k - 1] * COS_F)
+        oc, orad = self._reach(x)  # the own reachable discs (radius in ||.||_P), to skip idle rows
+        for kp in keeps:
+            for k in range(1, r.L + 1):
+                ck, b = kp.centre[k - 1], float(kp.bound[k - 1]) * COS_F
+                lo_k = F @ (oc[k - 1] - ck)          # f . (p - c) within lo_k -/+ orad cos
+                if kp.outside:  # ||p - c||_P >= bound on the face that separates the own plan most
+                    f = F[int(np.argmax(F @ (own[k - 1] - ck)))]
+                    if float(f @ (oc[k - 1] - ck)) - orad[k - 1] * COS_F >= b:
+                        continue
+                    add(k, f, b + float(f @ ck), np.inf)
+                else:           # ||p - c||_P <= bound: every face
+                    for g, e in enumerate(F):
+                        if lo_k[g] + orad[k - 1] * COS_F <= b:
+                            continue
+                        add(k, e, -np.inf, b + float(e @ ck))
+        R = sp.csr_array((vals, (rows, cols)), shape=(len(lo), m.n_cols))
+        aug = replace(m, A=sp.csc_array(sp.vstack([m.A, R])), row_lb=np.concatenate([m.row_lb, lo]),
+                      row_ub=np.concatenate([m.row_ub, hi]), row_groups={})
+        res = solve_once(aug, *m.bounds_for(x0), c.time_limit, c.mip_rel_gap)
+        if not res.has_solution or res.x is None:
+            return res.status, None, float("nan")
+        u = res.x[m.u_cols].reshape(r.N, 2)
+        if not np.all(np.isfinite(u)):
+            return res.status, None, float("nan")
+        return res.status, u, res.objective
+
+    def _check(self, pos: np.ndarray, own: np.ndarray, keeps: list[Keep]) -> bool:
+        """The flown plan ``pos`` (L, 2) meets every rule in floats (half of TOL to spare)."""
+        if np.any(gauge(pos - own) > self.rules.deltas + 1e-6):
+            return False
+        for kp in keeps:
+            d = gauge(pos - kp.centre)
+            if kp.outside and np.any(d < kp.bound - 0.5 * TOL):
+                return False
+            if not kp.outside and np.any(d > kp.bound + 0.5 * TOL):
+                return False
+        return True
+
+    # --- checkpoints -----------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"k": int(self.k), "lost_at": self.lost_at.copy(), "book": self.book.state_dict(),
+                "counts": {k: int(v) for k, v in self.counts.items()}}
+
+    def load_state(self, d: dict) -> None:
+        self.k = int(d["k"])
+        self.lost_at = np.asarray(d["lost_at"]).astype(np.int64).copy()
+        self.book.load_state(d["book"])
+        self.counts = {k: int(v) for k, v in d["counts"].items()}
