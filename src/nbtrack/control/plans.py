@@ -229,6 +229,7 @@ class PlanCoordinator:
         self._one = one
         s, c = directions(FACES)
         self._dirs = np.column_stack([s, c])
+        self._pos_map = self._positions_map()
 
     # --- one step of the team ----------------------------------------------------------------------
     def fly(self, states: np.ndarray, seen: np.ndarray, targets: np.ndarray,
@@ -342,51 +343,50 @@ class PlanCoordinator:
         centre = np.where(use_acc[:, None], acc_c, state[:2][None])
         return centre, np.where(use_acc, acc_r, spd_r) / COS_F + 1e-9   # radius in ||.||_P
 
+    def _positions_map(self) -> np.ndarray:
+        """(L, 2, n_cols): the own LP's columns -> p^k, k = 1..L (the tail's through p_N and v_N:
+        ``p^{N+m} = p_N + T (m - m^2 / (2K)) v_N``)."""
+        r, m = self.rules, self._one.milp
+        M = np.zeros((r.L, 2, m.n_cols))
+        xc = m.x_cols
+        for k in range(1, r.L + 1):
+            kk = min(k, r.N)
+            M[k - 1, 0, xc[kk, 0]] = M[k - 1, 1, xc[kk, 1]] = 1.0
+            if k > r.N:
+                mm = k - r.N
+                g = r.T * (mm - mm * mm / (2.0 * r.K))
+                M[k - 1, 0, xc[r.N, 2]] = M[k - 1, 1, xc[r.N, 3]] = g
+        return M
+
     def _solve(self, x, target, own, keeps: list[Keep]):
         """The own LP with the plan rows; (status, inputs (N, 2) or None, objective)."""
         c, r, m = self.params.control, self.rules, self._one.milp
         if not np.all(np.isfinite(target)):
             return "no target", None, float("nan")
         x0 = self._one.initial_state(x[None], target[None])
-        xc = m.x_cols
-        rows, cols, vals, lo, hi = [], [], [], [], []
-
-        def add(k: int, direction: np.ndarray, low: float, high: float) -> None:
-            """A row ``low <= direction . p^k <= high`` (k = 1..L; tail instants through p_N, v_N)."""
-            rid = len(lo)
-            if k <= r.N:
-                rows.extend((rid, rid))
-                cols.extend((xc[k, 0], xc[k, 1]))
-                vals.extend(direction)
-            else:
-                mm = k - r.N
-                g = r.T * (mm - mm * mm / (2.0 * r.K))
-                rows.extend((rid,) * 4)
-                cols.extend((xc[r.N, 0], xc[r.N, 1], xc[r.N, 2], xc[r.N, 3]))
-                vals.extend((direction[0], direction[1], g * direction[0], g * direction[1]))
-            lo.append(low)
-            hi.append(high)
-
-        F = self._dirs
-        for k in range(1, r.L + 1):  # compatibility: ||p^k - own_k||_P <= delta_k
-            for e in F:
-                add(k, e, -np.inf, float(e @ own[k - 1]) + r.deltas[k - 1] * COS_F)
+        F, M = self._dirs, self._pos_map                      # M (L, 2, n_cols): p^k = M[k-1] @ columns
+        blocks = [(F @ M).reshape(-1, m.n_cols)]             # compatibility: ||p^k - own_k||_P <= delta_k
+        lo = [np.full(r.L * FACES, -np.inf)]
+        hi = [((own @ F.T) + r.deltas[:, None] * COS_F).ravel()]
         oc, orad = self._reach(x)  # the own reachable discs (radius in ||.||_P), to skip idle rows
+        slack = orad * COS_F
         for kp in keeps:
-            for k in range(1, r.L + 1):
-                ck, b = kp.centre[k - 1], float(kp.bound[k - 1]) * COS_F
-                lo_k = F @ (oc[k - 1] - ck)          # f . (p - c) within lo_k -/+ orad cos
-                if kp.outside:  # ||p - c||_P >= bound on the face that separates the own plan most
-                    f = F[int(np.argmax(F @ (own[k - 1] - ck)))]
-                    if float(f @ (oc[k - 1] - ck)) - orad[k - 1] * COS_F >= b:
-                        continue
-                    add(k, f, b + float(f @ ck), np.inf)
-                else:           # ||p - c||_P <= bound: every face
-                    for g, e in enumerate(F):
-                        if lo_k[g] + orad[k - 1] * COS_F <= b:
-                            continue
-                        add(k, e, -np.inf, b + float(e @ ck))
-        R = sp.csr_array((vals, (rows, cols)), shape=(len(lo), m.n_cols))
+            b = kp.bound * COS_F                                   # (L,)
+            proj = (oc - kp.centre) @ F.T                          # (L, FACES): f . (centre_own - c)
+            ck = (kp.centre @ F.T)                                 # f . c
+            if kp.outside:  # ||p - c||_P >= bound on the face that separates the own plan most
+                g = np.argmax((own - kp.centre) @ F.T, axis=1)
+                k = np.flatnonzero(proj[np.arange(r.L), g] - slack < b)   # rows every reachable p meets are skipped
+                blocks.append(np.einsum("kf,kfc->kc", F[g[k]], M[k]))
+                lo.append(b[k] + ck[k, g[k]])
+                hi.append(np.full(len(k), np.inf))
+            else:           # ||p - c||_P <= bound: every face
+                k, f = np.nonzero(proj + slack[:, None] > b[:, None])
+                blocks.append(np.einsum("kf,kfc->kc", F[f], M[k]))
+                lo.append(np.full(len(k), -np.inf))
+                hi.append(b[k] + ck[k, f])
+        R = sp.csr_array(np.vstack(blocks))
+        lo, hi = np.concatenate(lo), np.concatenate(hi)
         aug = replace(m, A=sp.csc_array(sp.vstack([m.A, R])), row_lb=np.concatenate([m.row_lb, lo]),
                       row_ub=np.concatenate([m.row_ub, hi]), row_groups={})
         res = solve_once(aug, *m.bounds_for(x0), c.time_limit, c.mip_rel_gap)

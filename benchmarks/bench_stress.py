@@ -1,0 +1,110 @@
+"""Stress scenarios of issue 17 over seeds: is the team collision-free and connected by construction?
+
+    python benchmarks/bench_stress.py --seeds 1-10 --minutes 30            # every examples/stress_*.toml
+    python benchmarks/bench_stress.py --scenarios stress_lattice24 --seeds 1,2 --minutes 5 --json out.json
+
+Each run writes its results folder (a temporary one unless ``--keep DIR``) and reads
+``trajectories.csv`` back: the closest pair **between steps** is recomputed from the recorded states
+and inputs at 21 instants per step (the double integrator, :func:`nbtrack.plant.positions_during`),
+over the vehicles alive at that step. Printed per run: that distance (and at the steps), the share of
+steps whose communication graph is connected (``metrics.json``), time-limit hits, fallbacks (and their
+share of the vehicle-steps), ms of wall time per vehicle-step, and the load average.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from nbtrack import scenario, sim
+from nbtrack.plant import positions_during
+from nbtrack.plume import default_plume
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+INSTANTS = 21  # per step, both ends included
+
+
+def seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out += list(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
+def between_steps_from_csv(path: Path, n: int) -> tuple[float, float]:
+    """(closest pair between steps at INSTANTS per step, closest pair at the steps), m, from trajectories.csv."""
+    data = np.loadtxt(path, delimiter=",", skiprows=1, usecols=range(8))
+    steps = len(data) // n
+    rows = data[: steps * n].reshape(steps, n, 8)
+    tau = np.linspace(0.0, 1.0, INSTANTS)
+    low_between, low_steps = np.inf, np.inf
+    for k in range(steps):
+        live = np.isfinite(rows[k, :, 2])
+        if live.sum() < 2:
+            continue
+        r = rows[k, live]
+        dt = rows[1, 0, 0] - rows[0, 0, 0] if steps > 1 else 1.0
+        pos = positions_during(r[:, 2:4], r[:, 4:6], r[:, 6:8], tau * dt)     # (INSTANTS, m, 2)
+        d = np.hypot(*(pos[:, :, None, :] - pos[:, None, :, :]).transpose(3, 0, 1, 2))
+        m = live.sum()
+        ju = np.triu_indices(m, k=1)
+        low_between = min(low_between, float(d[:, ju[0], ju[1]].min()))
+        low_steps = min(low_steps, float(d[0, ju[0], ju[1]].min()))
+    return low_between, low_steps
+
+
+def run_one(name: str, seed: int, minutes: float, field, keep: Path | None) -> dict:
+    scn = scenario.load(EXAMPLES / f"{name}.toml")
+    scn = scn.replace(seed=seed, duration=minutes * 60.0, output={"progress": False})
+    base = keep if keep is not None else Path(tempfile.mkdtemp(prefix="nbtrack-stress-"))
+    out = base / f"{name}-seed{seed}"
+    t0 = time.perf_counter()
+    res = sim.run(scn, field, out=out, progress=False, force=True)
+    wall = time.perf_counter() - t0
+    m = res.metrics
+    n = len(scn.vehicles)
+    between, at_steps = between_steps_from_csv(out / "trajectories.csv", n)
+    solves = m["mpc"]["solves"]
+    row = {"scenario": name, "seed": seed, "minutes": minutes, "n": n,
+           "min_between_m": between, "min_at_steps_m": at_steps, "d_col_m": scn.control.d_col,
+           "connected_share": m["connectivity_share"] if "connectivity_share" in m else None,
+           "time_limit_hits": m["mpc"]["time_limit_hits"], "fallbacks": m["mpc"]["fallbacks"],
+           "fallback_share": m["mpc"]["fallbacks"] / max(solves, 1),
+           "ms_per_vehicle_step": 1000.0 * m["wall_s"] / max(m["steps"] * n, 1), "wall_s": wall,
+           "load": os.getloadavg()[0], "samples": len(res.record.samples)}
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenarios", default=",".join(sorted(p.stem for p in EXAMPLES.glob("stress_*.toml"))))
+    ap.add_argument("--seeds", default="1", help="e.g. 1-10 or 1,3,5")
+    ap.add_argument("--minutes", type=float, default=30.0, help="simulated minutes per run")
+    ap.add_argument("--json", help="write the rows to this JSON file (appended as runs finish)")
+    ap.add_argument("--keep", help="keep the results folders under this folder")
+    args = ap.parse_args()
+    field = default_plume()
+    keep = Path(args.keep) if args.keep else None
+    rows = []
+    print("scenario seed n | min between / at steps (m) | connected | time-limit hits | fallbacks (share) | "
+          "ms/vehicle-step | samples | load")
+    for name in args.scenarios.split(","):
+        for seed in seeds(args.seeds):
+            r = run_one(name, seed, args.minutes, field, keep)
+            rows.append(r)
+            print(f"{name} {seed} {r['n']} | {r['min_between_m']:.2f} / {r['min_at_steps_m']:.2f} | "
+                  f"{r['connected_share']} | {r['time_limit_hits']} | {r['fallbacks']} ({r['fallback_share']:.2%}) | "
+                  f"{r['ms_per_vehicle_step']:.2f} | {r['samples']} | {r['load']:.1f}", flush=True)
+            if args.json:
+                Path(args.json).write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
