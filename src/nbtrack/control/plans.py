@@ -34,7 +34,7 @@ from scipy.sparse.csgraph import minimum_spanning_tree
 from ..errors import InputError
 from ..plant import step as plant_step
 from .backend import solve_once
-from .mpc import DistributedMPC, SolveInfo
+from .mpc import DistributedMPC, SolveInfo, brake_input
 from .params import MPCParams
 from .subsystem import directions
 
@@ -45,6 +45,10 @@ TOL = 1e-3
 #: distance (compatibility, collision, tree links): |w| <= ||w||_P <= |w| / cos(pi / 16). One norm for
 #: all rows, so a pair held exactly at its limit along a face can part again (no gap between the
 #: norm of the drift and the norm of the margin)
+#: the right-hand rule (:meth:`PlanCoordinator._cost`): weight of a metre aside, per q_z, and how far
+#: beyond its margin a neighbour ahead (within 60 degrees of the target direction) counts as blocking, m
+KEEP_RIGHT = 0.2
+BLOCK_M = 20.0
 FACES = 16
 COS_F = math.cos(math.pi / FACES)
 
@@ -230,6 +234,10 @@ class PlanCoordinator:
         s, c = directions(FACES)
         self._dirs = np.column_stack([s, c])
         self._pos_map = self._positions_map()
+        s, c = directions(self.params.control.n_gamma)
+        self._gdirs = np.column_stack([s, c])
+        # rows e_gamma . p^k (k = N..L) of the tail's target distances, (L-N+1, n_gamma, n_cols)
+        self._tail_dist = np.einsum("gd,kdc->kgc", self._gdirs, self._pos_map[self.rules.N - 1:])
 
     # --- one step of the team ----------------------------------------------------------------------
     def fly(self, states: np.ndarray, seen: np.ndarray, targets: np.ndarray,
@@ -298,9 +306,13 @@ class PlanCoordinator:
         own, _ = self.book.at(v, v, t)
         if ctrl._plan is not None:
             return own
-        # braking (the shifted plan was not admissible): communicate what is flown now
+        # braking (no admissible plan left): communicate what is flown now, braking on
         u = np.zeros(2) if u is None else np.asarray(u, dtype=float)
-        ext, pos = extend(x, u[None], self.rules)
+        us, st = [u], plant_step(x[None], u, self.rules.T)
+        for _ in range(self.rules.N - 1):
+            us.append(brake_input(st[0, 2:], self.params))
+            st = plant_step(st, us[-1], self.rules.T)
+        ext, pos = extend(x, np.array(us), self.rules)
         ctrl._plan, ctrl._age = ext, 0
         return pos
 
@@ -385,17 +397,53 @@ class PlanCoordinator:
                 blocks.append(np.einsum("kf,kfc->kc", F[f], M[k]))
                 lo.append(np.full(len(k), -np.inf))
                 hi.append(b[k] + ck[k, f])
-        R = sp.csr_array(np.vstack(blocks))
-        lo, hi = np.concatenate(lo), np.concatenate(hi)
-        aug = replace(m, A=sp.csc_array(sp.vstack([m.A, R])), row_lb=np.concatenate([m.row_lb, lo]),
-                      row_ub=np.concatenate([m.row_ub, hi]), row_groups={})
-        res = solve_once(aug, *m.bounds_for(x0), c.time_limit, c.mip_rel_gap)
+        # the target distance (eq. 3) of the instants N..L too, in new columns z_N..z_L (eq. 13 stops
+        # at N - 1; with compatibility a plan's end moves at most delta_L a step, and without a cost
+        # on it the plan's end drifts wherever the first instants pull it)
+        G = self._tail_dist                                       # (L-N+1) * n_gamma rows
+        nt = r.L - r.N + 1
+        tail_rows = np.hstack([np.vstack([G[i] for i in range(nt)]),
+                               -np.kron(np.eye(nt), np.ones((c.n_gamma, 1)))])
+        R = np.hstack([np.vstack(blocks), np.zeros((sum(len(v) for v in lo), nt))])
+        lo = np.concatenate(lo + [np.full(nt * c.n_gamma, -np.inf)])
+        hi = np.concatenate(hi + [np.tile(self._gdirs @ target, nt)])
+        A = sp.vstack([sp.hstack([m.A, sp.csr_array((m.n_rows, nt))]), sp.csr_array(np.vstack([R, tail_rows]))])
+        cost = np.concatenate([self._cost(x, target, keeps), np.full(nt, c.q_z)])
+        aug = replace(m, A=sp.csc_array(A), row_lb=np.concatenate([m.row_lb, lo]), row_ub=np.concatenate([m.row_ub, hi]),
+                      row_groups={}, c=cost, col_lb=np.concatenate([m.col_lb, np.zeros(nt)]),
+                      col_ub=np.concatenate([m.col_ub, np.full(nt, np.inf)]),
+                      integrality=np.concatenate([m.integrality, np.zeros(nt, dtype=m.integrality.dtype)]))
+        lb, ub = aug.bounds_for(x0)
+        res = solve_once(aug, lb, ub, c.time_limit, c.mip_rel_gap)
         if not res.has_solution or res.x is None:
             return res.status, None, float("nan")
         u = res.x[m.u_cols].reshape(r.N, 2)
         if not np.all(np.isfinite(u)):
             return res.status, None, float("nan")
         return res.status, u, res.objective
+
+    def _cost(self, x: np.ndarray, target: np.ndarray, keeps: list[Keep]) -> np.ndarray:
+        """The own LP's cost (eq. 13 for one vehicle), plus the right-hand rule when a neighbour's plan
+        blocks the way: ``-KEEP_RIGHT q_z sum_k r . p^k`` (r: the right of the direction to the target).
+        Half-planes keep a pair on its sides, so a head-on pair would otherwise wait for ever (the
+        target distance gains nothing from a step aside); moving right turns the pair's direction and
+        with it the half-planes, so both pass on the right."""
+        m, c = self._one.milp, self.params.control
+        to = target - x[:2]
+        dist = float(np.hypot(*to))
+        blocked = False
+        for kp in keeps:
+            w = kp.centre[0] - x[:2]
+            nw = float(np.hypot(*w))
+            if kp.outside and dist > 0 and nw < kp.bound[0] + BLOCK_M and float(w @ to) > 0.5 * nw * dist:
+                blocked = True
+                break
+        if not blocked:
+            return m.c
+        right = np.array([to[1], -to[0]]) / dist
+        cost = m.c.copy()
+        cost -= KEEP_RIGHT * c.q_z * np.einsum("d,kdc->c", right, self._pos_map[: self.rules.N])
+        return cost
 
     def _check(self, pos: np.ndarray, own: np.ndarray, keeps: list[Keep]) -> bool:
         """The flown plan ``pos`` (L, 2) meets every rule in floats (half of TOL to spare)."""
