@@ -50,6 +50,8 @@ def main() -> None:
     ap.add_argument("--seeds", default="1", help="comma-separated seeds of the team runs (one table row per size and seed)")
     ap.add_argument("--formulation", default="fast", choices=("paper", "fast"))
     ap.add_argument("--strategy", help="sampling strategy (default: the scenario's)")
+    ap.add_argument("--plans", default="auto", help="control.plans of the team runs, or several comma-separated "
+                    "(e.g. auto,off: each team flown both ways in this process, ratios printed; issue 17)")
     args = ap.parse_args()
 
     field = default_plume()
@@ -80,18 +82,28 @@ def main() -> None:
         print(f"  {'vehicles':>8} {'seed':>4} {'wall s':>8} {'ms/vehicle-step':>16} {'ratio':>6} {'MPC p99 ms':>10}"
               f" {'fallbacks':>9} {'min pair m':>10} {'between steps m':>15}")
         ratios: dict[int, list[float]] = {}
+        modes = args.plans.split(",")
+        per_mode: dict[tuple[int, int, str], float] = {}
         for seed in seeds:
             ref = None
             for n in (int(s) for s in args.teams.split(",")):
-                scn = team(n, base).replace(duration=args.team_minutes * 60, seed=seed)
-                r = mission(scn, field)
-                per = r["loop_s"] / (r["steps"] * n) * 1e3
-                ref = per if ref is None else ref
-                ratios.setdefault(n, []).append(per / ref)
-                m = r["metrics"]
-                print(f"  {n:>8} {seed:>4} {r['loop_s']:>8.1f} {per:>16.3f} {per / ref:>6.2f} "
-                      f"{r['mpc']['p99_ms']:>10.2f} {r['mpc']['fallbacks']:>9} "
-                      f"{m['min_pair_distance_m']:>10.1f} {m['min_pair_distance_between_steps_m']:>15.1f}", flush=True)
+                for mode in modes:
+                    scn = team(n, with_control(base, plans=mode)).replace(duration=args.team_minutes * 60, seed=seed)
+                    r = mission(scn, field)
+                    per = r["loop_s"] / (r["steps"] * n) * 1e3
+                    per_mode[(n, seed, mode)] = per
+                    ref = per if ref is None else ref
+                    if mode == modes[0]:
+                        ratios.setdefault(n, []).append(per / ref)
+                    m = r["metrics"]
+                    print(f"  {n:>8} {seed:>4} {r['loop_s']:>8.1f} {per:>16.3f} {per / ref:>6.2f} "
+                          f"{r['mpc']['p99_ms']:>10.2f} {r['mpc']['fallbacks']:>9} "
+                          f"{m['min_pair_distance_m']:>10.1f} {m['min_pair_distance_between_steps_m']:>15.1f}"
+                          + (f"  plans={mode}" if len(modes) > 1 else ""), flush=True)
+        for mode in modes[1:]:
+            print(f"  ms per vehicle-step, plans={modes[0]} / plans={mode}: " + "; ".join(
+                f"{n} vehicles seed {sd}: {per_mode[(n, sd, modes[0])] / per_mode[(n, sd, mode)]:.2f}"
+                for (n, sd, md) in per_mode if md == mode))
         if len(seeds) > 1:
             print("  ratio to the first size, per seed: " + "; ".join(
                 f"{n}: " + " / ".join(f"{x:.2f}" for x in v) + f" (median {np.median(v):.2f})"

@@ -346,6 +346,7 @@ class FastFormulation:
         status, obj, x, nodes = lp.branch_and_bound(lb, ub, deadline, self.max_nodes)
         self.last_path = f"bnb {nodes} nodes"
         if status == "node_limit" or status.startswith("lp "):
+            kept_obj, kept_x = obj, x  # the branch and bound's incumbent (None if none)
             red, cols = tpl.reduced(pr)
             flb, fub = tpl.model.milp.bounds_for(x0)
             left = max(deadline - time.perf_counter(), 1e-3)
@@ -356,6 +357,11 @@ class FastFormulation:
             if res.has_solution:
                 x = np.zeros(tpl.model.milp.n_cols)
                 x[cols] = res.x
+            if kept_x is not None and (x is None or obj > kept_obj):
+                # HiGHS found nothing better in the time left: keep the incumbent
+                x, obj = kept_x, kept_obj
+                status = status if status == "time_limit" else "incumbent"
+                self.last_path += " (incumbent kept)"
         if x is None:
             self.last_plan = None
             return SolveResult(status, False, float("nan"), None, 0.0, nodes=nodes), None

@@ -27,7 +27,7 @@ from .highs import HighsSolver
 from .params import MPCParams
 from .result import SolveResult
 from .state import SolverState
-from .subsystem import Plan, SubsystemModel, build_subsystem_model
+from .subsystem import Plan, SubsystemModel, build_subsystem_model, directions, pairs
 
 
 @dataclass(frozen=True)
@@ -101,12 +101,39 @@ class PaperFormulation:
 
     def solve(self, states, targets, own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
         """Solve the step; returns the result and vehicle ``own``'s inputs (N, 2)."""
+        band = self._band_rows(states)
+        m = self.solver.model
+        if band.size:  # eq. 6 / 10 at k = 0 with x^0 inside the eps band: that row alone is infeasible
+            m.change_row_bounds(band, np.full(band.size, -np.inf), np.full(band.size, np.inf))
         res = self.solver.solve(self.model.initial_state(states, targets))
+        if band.size:
+            m.change_row_bounds(band, self.model.milp.row_lb[band], self.model.milp.row_ub[band])
         if not res.has_solution:
             self.last_plan = None
             return res, None
         self.last_plan = self.model.decode(res.x)
         return res, self.last_plan.inputs[:, own, :].copy()
+
+    def _band_rows(self, states) -> np.ndarray:
+        """Rows of eqs. 6 and 10 at k = 0 (x^0 is fixed there) whose pair projection lies strictly inside
+        the eps band ``(d, d + eps)``: neither value of the binary satisfies eqs. 5/6 (9/10) there, so the
+        whole MILP would be infeasible. They are relaxed for the solve (the binary of a k = 0 term is a
+        constant of the cost; b = 0 is then admitted for a pair less than eps beyond its limit)."""
+        p, n = self.model.params.control, self.model.n
+        if n < 2:
+            return np.zeros(0, dtype=np.int32)
+        st = np.asarray(states, dtype=float).reshape(n, 4)
+        s, c = directions(p.n_gamma)
+        ii, jj = np.array(pairs(n)).T
+        w = st[ii, :2] - st[jj, :2]
+        proj = w[:, :1] * s + w[:, 1:2] * c                          # (P, n_gamma), the k = 0 block
+        grp = self.model.milp.row_groups
+        out = []
+        for label, d in (("com_lower", p.d_com_face), ("col_lower", p.d_col_at_steps)):
+            inside = ((proj > d) & (proj < d + p.eps)).ravel()
+            if inside.any():
+                out.append(np.asarray(grp[label])[: inside.size][inside])
+        return np.concatenate(out).astype(np.int32) if out else np.zeros(0, dtype=np.int32)
 
     def write(self, path: str, states, targets) -> SolveResult:
         """Solve the step, then write its MILP (initial state fixed by bounds) to ``path``."""

@@ -227,7 +227,7 @@ class Mission:
                            for v, p, z in step.samples)
         for v, info in step.flight.solves:
             rec.solve_seconds.append(info.solve_time_s)
-            rec.time_limit_hits += info.status == "time_limit"
+            rec.time_limit_hits += info.status.startswith("time_limit")
             if info.fallback:
                 rec.fallbacks += 1
                 rec.fallback_log.append({"t": t, "vehicle": v, "reason": info.fallback_reason,
