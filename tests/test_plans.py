@@ -189,3 +189,12 @@ def test_resumed_mission_flies_the_same(field):
     for _ in range(12):
         c.step()
     assert np.array_equal(a.record.trajectory[:24], c.record.trajectory[:24])
+
+
+def test_starts_that_break_the_base_case_are_warned():
+    params = MPCParams(Control())
+    starts = np.array([[0.0, 0.0], [10.0, 0.0], [40.0, 0.0], [3500.0, 0.0]])
+    w = plans.start_warnings(params, starts)
+    assert any("1 pairs start closer" in x and "vehicles 0 and 1" in x for x in w)
+    assert any("spanning tree" in x for x in w)
+    assert plans.start_warnings(params, start_positions(8, spacing=30.0)) == []

@@ -80,8 +80,11 @@ def test_start_outside_the_field_and_levels_out_of_range():
 
 def test_team_larger_than_n_max_is_warned():
     four = [{"start": [-800 + 100 * i, 700], "level": 1e-6} for i in range(4)]
-    m = sim.Mission(short(vehicles=four), small_field())
-    assert any("control.n_max = 3" in w for w in m.warnings)
+    off = short(vehicles=four)
+    off = off.replace(control={**off.control.model_dump(), "plans": "off"})
+    assert any("control.n_max = 3" in w for w in sim.Mission(off, small_field()).warnings)
+    # with communicated plans (the default above n_max) the guarantee holds: no such warning
+    assert not any("n_max" in w for w in sim.Mission(short(vehicles=four), small_field()).warnings)
     assert not any("n_max" in w for w in sim.Mission(short(), small_field()).warnings)
 
 

@@ -152,6 +152,26 @@ def spanning_tree(starts: np.ndarray) -> list[tuple[int, int]]:
     return sorted((int(min(i, j)), int(max(i, j))) for i, j in zip(mst.row, mst.col))
 
 
+def start_warnings(params: MPCParams, starts: np.ndarray) -> list[str]:
+    """The base case of the guarantee (docs/control.md): the start plans (at rest at the starts) keep
+    every pair >= d_col_at_steps apart and every tree link within d_com; a warning for each that fails."""
+    p = np.asarray(starts, dtype=float).reshape(-1, 2)
+    c, out = params.control, []
+    d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+    iu = np.triu_indices(len(p), k=1)
+    close = d[iu] < c.d_col_at_steps
+    if close.any():
+        k = int(np.argmin(d[iu]))
+        out.append(f"{int(close.sum())} pairs start closer than {c.d_col_at_steps:.4g} m (d_col with its between-steps "
+                   f"margin; the closest: vehicles {iu[0][k]} and {iu[1][k]}, {d[iu][k]:.4g} m): communicated plans "
+                   "guarantee d_col only for pairs that start apart")
+    far = [(i, j) for i, j in spanning_tree(p) if d[i, j] > c.d_com]
+    if far:
+        out.append(f"{len(far)} links of the start positions' spanning tree are longer than control.d_com = {c.d_com:g} m "
+                   f"(e.g. vehicles {far[0][0]} and {far[0][1]}): connectivity is not guaranteed")
+    return out
+
+
 class PlanBook:
     """Which plan of each vehicle each vehicle holds: ``held[i, j]`` is the stamp (the step it was made
     at; -1 the start at rest) of j's plan that i holds; ``versions[j][s]`` its positions (L, 2) at

@@ -67,10 +67,13 @@ def check_fits(scn: Scenario, fld: Field) -> list[str]:
                              f"a position inside the plume's work area x in [{g.xmin:g}, {g.xmax:g}] m, "
                              f"y in [{g.ymin:g}, {g.ymax:g}] m")
     warnings = []
-    if len(scn.vehicles) > scn.control.n_max:
-        warnings.append(f"{len(scn.vehicles)} vehicles but control.n_max = {scn.control.n_max}: each vehicle "
-                        "avoids only its n_max - 1 nearest neighbours, so d_col is not guaranteed in dense "
-                        "groups (README, 'Safety above n_max'); check min_pair_distance_m")
+    params = mpc_params(scn, fld)
+    if plans.active(params, len(scn.vehicles)):
+        warnings += plans.start_warnings(params, np.array([v.start for v in scn.vehicles], dtype=float))
+    elif len(scn.vehicles) > scn.control.n_max:
+        warnings.append(f"{len(scn.vehicles)} vehicles but control.n_max = {scn.control.n_max} and control.plans = "
+                        "\"off\": each vehicle avoids only its n_max - 1 nearest neighbours, so d_col is not guaranteed "
+                        "in dense groups (README, 'Safety above n_max'); check min_pair_distance_m")
     warnings += geometry_warnings(scn, fld)
     top = float(fld.values.max())
     for lv in scn.levels:
