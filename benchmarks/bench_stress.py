@@ -78,7 +78,7 @@ def run_one(name: str, seed: int, minutes: float, field, keep: Path | None) -> d
            "time_limit_hits": m["mpc"]["time_limit_hits"], "fallbacks": m["mpc"]["fallbacks"],
            "fallback_share": m["mpc"]["fallbacks"] / max(solves, 1),
            "ms_per_vehicle_step": 1000.0 * m["wall_s"] / max(m["steps"] * n, 1), "wall_s": wall,
-           "load": os.getloadavg()[0], "samples": len(res.record.samples)}
+           "load": os.getloadavg()[0], "samples": len(res.record.samples), "plans": m.get("plans")}
     return row
 
 

@@ -431,6 +431,8 @@ def _evaluate(mission: Mission, out: Path | None) -> Result:
     values, final = evaluate(rec, fld, scn, mission.wall_s)
     values["warnings"] = mission.warnings + _safety_warnings(rec, scn, mission.dt) + _time_limit_warnings(rec, scn)
     values["faults"] = {"vehicles_lost": int((~mission.alive).sum()), **rec.comm}
+    if mission.pilot.plans is not None:  # communicated plans (docs/control.md, 'Safety by construction')
+        values["plans"] = dict(mission.pilot.plans.counts)
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)
     result = Result(scn, fld, rec, values, reconstruction_log10=final)
