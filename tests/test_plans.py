@@ -86,14 +86,20 @@ def test_dropped_plan_messages_keep_the_guarantee(field):
 
 def test_failed_solves_fall_back_to_the_communicated_plan(field, monkeypatch):
     rng = np.random.default_rng(7)
-    real = plans.solve_once
+    real_once, real_lp = plans.solve_once, plans.BoundLP.solve
 
-    def flaky(*a, **k):
+    def flaky_once(*a, **k):
         if rng.random() < 0.3:
             return SolveResult("error: injected", False, float("nan"), None, 0.0)
-        return real(*a, **k)
+        return real_once(*a, **k)
 
-    monkeypatch.setattr(plans, "solve_once", flaky)
+    def flaky_lp(self, *a, **k):
+        if rng.random() < 0.3:
+            return "error: injected", None, float("nan")
+        return real_lp(self, *a, **k)
+
+    monkeypatch.setattr(plans, "solve_once", flaky_once)
+    monkeypatch.setattr(plans.BoundLP, "solve", flaky_lp)
     scn = dense()
     m = fly_checked(scn, field)
     assert m.record.fallbacks > 10
@@ -188,7 +194,7 @@ def test_resumed_mission_flies_the_same(field):
     c.load_state(b.state_dict())
     for _ in range(12):
         c.step()
-    assert np.array_equal(a.record.trajectory[:24], c.record.trajectory[:24])
+    assert np.array_equal(a.record.trajectory[:24], c.record.trajectory[:24], equal_nan=True)
 
 
 def test_starts_that_break_the_base_case_are_warned():

@@ -33,14 +33,18 @@ from scipy.sparse.csgraph import minimum_spanning_tree
 
 from ..errors import InputError
 from ..plant import step as plant_step
-from .backend import solve_once
-from .mpc import DistributedMPC, SolveInfo, brake_input
+from .backend import persistent_model, solve_once
+from .cftoc import MILPArrays
+from .mpc import DistributedMPC, SolveInfo, brake_input, quantise
 from .params import MPCParams
 from .subsystem import directions
 
 #: m added to every margin of the plan rules against the solver's tolerances; a solved plan is
 #: re-checked exactly (in floats) with half of it before it is flown
 TOL = 1e-3
+#: m the quantised inputs may move a plan's positions (at most L^2 T^2 / 2 x 7.1e-7 m/s^2, < 1e-4 for
+#: L <= 16 steps of 1 s; beyond, the exact re-check refuses the plan); compatibility keeps this inside delta_k
+QUANTUM_M = 1e-4
 #: faces of the polygon P whose gauge ||w||_P = max_f (f . w) / cos(pi / 16) measures every plan
 #: distance (compatibility, collision, tree links): |w| <= ||w||_P <= |w| / cos(pi / 16). One norm for
 #: all rows, so a pair held exactly at its limit along a face can part again (no gap between the
@@ -254,6 +258,8 @@ class PlanCoordinator:
         s, c = directions(FACES)
         self._dirs = np.column_stack([s, c])
         self._pos_map = self._positions_map()
+        self._base: MILPArrays | None = None
+        self._lps: dict[int, BoundLP] = {}  # each vehicle's persistent LP (dropped at cold starts)
         s, c = directions(self.params.control.n_gamma)
         self._gdirs = np.column_stack([s, c])
         # rows e_gamma . p^k (k = N..L) of the tail's target distances, (L-N+1, n_gamma, n_cols)
@@ -300,7 +306,7 @@ class PlanCoordinator:
         t0 = time.perf_counter()
         keeps = self._keeps(v, x, seen, dist, alive, partners, t)
         own, _ = self.book.at(v, v, t)
-        status, inputs, obj = self._solve(x, np.asarray(targets[v], dtype=float), own, keeps)
+        status, inputs, obj = self._solve(v, x, np.asarray(targets[v], dtype=float), own, keeps)
         if inputs is not None:
             ext, pos = extend(x, inputs, self.rules)
             if self._check(pos, own, keeps):
@@ -340,17 +346,15 @@ class PlanCoordinator:
     def _keeps(self, v: int, x, seen, dist, alive, partners, t: int) -> list[Keep]:
         r = self.rules
         out = []
-        for j in range(self.n):
-            if j == v:
-                continue
+        near_all = dist <= r.R_c
+        near_all[v] = False
+        for j in sorted(set(np.flatnonzero(near_all).tolist()) | {j for j in partners if dist[j] >= r.R_t}):
             lost = not alive[j]
             plan, s = self.book.at(v, j, t)
             # a lost vehicle never replans again: honour its last plan with the drift it had time for
             age = int(np.clip(self.lost_at[j] - s, 1, r.A)) if lost else t - s
-            near = dist[j] <= r.R_c
+            near = bool(near_all[j])
             tree = j in partners and dist[j] >= r.R_t
-            if not (near or tree):
-                continue
             if age <= r.A:
                 centre, spread = plan, r.drift(age)
             else:  # too old: j's whole reachable set from its current state
@@ -390,57 +394,87 @@ class PlanCoordinator:
                 M[k - 1, 0, xc[r.N, 2]] = M[k - 1, 1, xc[r.N, 3]] = g
         return M
 
-    def _solve(self, x, target, own, keeps: list[Keep]):
-        """The own LP with the plan rows; (status, inputs (N, 2) or None, objective)."""
-        c, r, m = self.params.control, self.rules, self._one.milp
-        if not np.all(np.isfinite(target)):
-            return "no target", None, float("nan")
-        x0 = self._one.initial_state(x[None], target[None])
-        F, M = self._dirs, self._pos_map                      # M (L, 2, n_cols): p^k = M[k-1] @ columns
-        blocks = [(F @ M).reshape(-1, m.n_cols)]             # compatibility: ||p^k - own_k||_P <= delta_k
-        lo = [np.full(r.L * FACES, -np.inf)]
-        hi = [((own @ F.T) + r.deltas[:, None] * COS_F).ravel()]
+    def _rows(self, x, own, keeps: list[Keep]):
+        """The plan rows of one step beyond compatibility: per keep, (instants k (0-based), directions
+        (k, 2), lower, upper), every row ``lower <= f . p^k <= upper``; rows every reachable position
+        meets are left out."""
+        r, F = self.rules, self._dirs
         oc, orad = self._reach(x)  # the own reachable discs (radius in ||.||_P), to skip idle rows
         slack = orad * COS_F
+        out = []
         for kp in keeps:
             b = kp.bound * COS_F                                   # (L,)
             proj = (oc - kp.centre) @ F.T                          # (L, FACES): f . (centre_own - c)
             ck = (kp.centre @ F.T)                                 # f . c
             if kp.outside:  # ||p - c||_P >= bound on the face that separates the own plan most
                 g = np.argmax((own - kp.centre) @ F.T, axis=1)
-                k = np.flatnonzero(proj[np.arange(r.L), g] - slack < b)   # rows every reachable p meets are skipped
-                blocks.append(np.einsum("kf,kfc->kc", F[g[k]], M[k]))
-                lo.append(b[k] + ck[k, g[k]])
-                hi.append(np.full(len(k), np.inf))
+                k = np.flatnonzero(proj[np.arange(r.L), g] - slack < b)
+                out.append((k, F[g[k]], b[k] + ck[k, g[k]], np.full(len(k), np.inf)))
             else:           # ||p - c||_P <= bound: every face
                 k, f = np.nonzero(proj + slack[:, None] > b[:, None])
-                blocks.append(np.einsum("kf,kfc->kc", F[f], M[k]))
-                lo.append(np.full(len(k), -np.inf))
-                hi.append(b[k] + ck[k, f])
-        # the target distance (eq. 3) of the instants N..L too, in new columns z_N..z_L (eq. 13 stops
-        # at N - 1; with compatibility a plan's end moves at most delta_L a step, and without a cost
-        # on it the plan's end drifts wherever the first instants pull it)
-        G = self._tail_dist                                       # (L-N+1) * n_gamma rows
-        nt = r.L - r.N + 1
-        tail_rows = np.hstack([np.vstack([G[i] for i in range(nt)]),
-                               -np.kron(np.eye(nt), np.ones((c.n_gamma, 1)))])
-        R = np.hstack([np.vstack(blocks), np.zeros((sum(len(v) for v in lo), nt))])
-        lo = np.concatenate(lo + [np.full(nt * c.n_gamma, -np.inf)])
-        hi = np.concatenate(hi + [np.tile(self._gdirs @ target, nt)])
-        A = sp.vstack([sp.hstack([m.A, sp.csr_array((m.n_rows, nt))]), sp.csr_array(np.vstack([R, tail_rows]))])
-        cost = np.concatenate([self._cost(x, target, keeps), np.full(nt, c.q_z)])
-        aug = replace(m, A=sp.csc_array(A), row_lb=np.concatenate([m.row_lb, lo]), row_ub=np.concatenate([m.row_ub, hi]),
-                      row_groups={}, c=cost, col_lb=np.concatenate([m.col_lb, np.zeros(nt)]),
-                      col_ub=np.concatenate([m.col_ub, np.full(nt, np.inf)]),
-                      integrality=np.concatenate([m.integrality, np.zeros(nt, dtype=m.integrality.dtype)]))
-        lb, ub = aug.bounds_for(x0)
-        res = solve_once(aug, lb, ub, c.time_limit, c.mip_rel_gap)
+                out.append((k, F[f], np.full(len(k), -np.inf), b[k] + ck[k, f]))
+        return out
+
+    def _template(self) -> MILPArrays:
+        """The own LP with the rows every bound step has: compatibility (L x 16, right-hand sides per
+        step) and the tail's target distances (new columns z_N..z_L: eq. 13 stops at N - 1; with
+        compatibility a plan's end moves at most delta_L a step, and without a cost on it the plan's
+        end drifts wherever the first instants pull it)."""
+        if self._base is None:
+            c, r, m = self.params.control, self.rules, self._one.milp
+            nt = r.L - r.N + 1
+            compat = (self._dirs @ self._pos_map).reshape(-1, m.n_cols)
+            tail = np.hstack([self._tail_dist.reshape(-1, m.n_cols), -np.kron(np.eye(nt), np.ones((c.n_gamma, 1)))])
+            A = sp.vstack([sp.hstack([m.A, sp.csr_array((m.n_rows, nt))]),
+                           sp.csr_array(np.hstack([compat, np.zeros((len(compat), nt))])), sp.csr_array(tail)])
+            self._base = replace(
+                m, A=sp.csc_array(A), row_groups={},
+                row_lb=np.concatenate([m.row_lb, np.full(len(compat) + len(tail), -np.inf)]),
+                row_ub=np.concatenate([m.row_ub, np.zeros(len(compat) + len(tail))]),
+                c=np.concatenate([m.c, np.full(nt, c.q_z)]), col_lb=np.concatenate([m.col_lb, np.zeros(nt)]),
+                col_ub=np.concatenate([m.col_ub, np.full(nt, np.inf)]),
+                integrality=np.concatenate([m.integrality, np.zeros(nt, dtype=m.integrality.dtype)]))
+        return self._base
+
+    def _solve(self, v: int, x, target, own, keeps: list[Keep]):
+        """The own LP with the plan rows; (status, inputs (N, 2) or None, objective). The inputs are
+        quantised (:func:`~nbtrack.control.mpc.quantise`), so the plan does not depend on the basis
+        the persistent LP starts from."""
+        c, r, m = self.params.control, self.rules, self._one.milp
+        if not np.all(np.isfinite(target)):
+            return "no target", None, float("nan")
+        tpl = self._template()
+        x0 = self._one.initial_state(x[None], target[None])
+        # compatibility kept QUANTUM_M inside delta_k, so the quantised plan still meets it exactly
+        hi = np.concatenate([((own @ self._dirs.T) + (r.deltas[:, None] - QUANTUM_M) * COS_F).ravel(),
+                             np.tile(self._gdirs @ target, r.L - r.N + 1)])
+        rows = self._rows(x, own, keeps)
+        cost = np.concatenate([self._cost(x, target, keeps), tpl.c[m.n_cols:]])
+        if all(kp.outside for kp in keeps):  # the usual case: the vehicle's persistent LP
+            lp = self._lps.get(v)
+            if lp is None:
+                lp = self._lps[v] = BoundLP(tpl, self._pos_map, self.n - 1, c.time_limit, m.n_rows)
+            status, xs, obj = lp.solve(x0, hi, cost, rows)
+            if xs is None:
+                return status, None, float("nan")
+            u = xs[m.u_cols].reshape(r.N, 2)
+            return (status, quantise(u), obj) if np.all(np.isfinite(u)) else (status, None, float("nan"))
+        ks = np.concatenate([k for k, *_ in rows]) if rows else np.zeros(0, dtype=int)
+        dirs = np.vstack([f for _, f, *_ in rows]) if rows else np.zeros((0, 2))
+        lo = np.concatenate([a for *_, a, _ in rows]) if rows else np.zeros(0)
+        up = np.concatenate([b for *_, b in rows]) if rows else np.zeros(0)
+        A = sp.csr_array(np.einsum("rd,rdc->rc", dirs, self._pos_map[ks]))
+        A = sp.hstack([A, sp.csr_array((len(ks), tpl.n_cols - m.n_cols))])
+        aug = replace(tpl, A=sp.csc_array(sp.vstack([tpl.A, A])), c=cost,
+                      row_lb=np.concatenate([tpl.row_lb, lo]),
+                      row_ub=np.concatenate([tpl.row_ub[: m.n_rows], hi, up]))
+        res = solve_once(aug, *aug.bounds_for(x0), c.time_limit, c.mip_rel_gap)
         if not res.has_solution or res.x is None:
             return res.status, None, float("nan")
         u = res.x[m.u_cols].reshape(r.N, 2)
         if not np.all(np.isfinite(u)):
             return res.status, None, float("nan")
-        return res.status, u, res.objective
+        return res.status, quantise(u), res.objective
 
     def _cost(self, x: np.ndarray, target: np.ndarray, keeps: list[Keep]) -> np.ndarray:
         """The own LP's cost (eq. 13 for one vehicle), plus the right-hand rule when a neighbour's plan
@@ -477,6 +511,10 @@ class PlanCoordinator:
                 return False
         return True
 
+    def cold_start(self) -> None:
+        """Drop the persistent LPs (rebuilt cold on next use), as the controllers' solvers."""
+        self._lps.clear()
+
     # --- checkpoints -----------------------------------------------------------------------------------
     def state_dict(self) -> dict:
         return {"k": int(self.k), "lost_at": self.lost_at.copy(), "book": self.book.state_dict(),
@@ -487,3 +525,70 @@ class PlanCoordinator:
         self.lost_at = np.asarray(d["lost_at"]).astype(np.int64).copy()
         self.book.load_state(d["book"])
         self.counts = {k: int(v) for k, v in d["counts"].items()}
+
+
+class BoundLP:
+    """One vehicle's persistent LP of its bound steps: the template (own LP, compatibility, tail
+    distances) plus ``slots`` spare rows per instant for the collision rows; per step only x^0, the
+    right-hand sides, the cost and the spare rows' coefficients and bounds change, and the dual
+    simplex starts from the last basis (results are quantised, so they do not depend on it)."""
+
+    def __init__(self, tpl: MILPArrays, pos_map: np.ndarray, slots: int, time_limit: float, n_base_rows: int):
+        L, n_cols = pos_map.shape[0], tpl.n_cols
+        self.L, self.slots, self.time_limit = L, max(int(slots), 1), float(time_limit)
+        self._cols = [np.flatnonzero(np.any(pos_map[k] != 0, axis=0)) for k in range(L)]   # p^k's columns
+        rows, cols = [], []
+        first = tpl.n_rows
+        for k in range(L):
+            for q in range(self.slots):
+                rows += [first + k * self.slots + q] * len(self._cols[k])
+                cols += list(self._cols[k])
+        spare = sp.csr_array((np.ones(len(rows)), (np.array(rows) - first, cols)), shape=(L * self.slots, n_cols))
+        milp = replace(tpl, A=sp.csc_array(sp.vstack([tpl.A, spare])),
+                       row_lb=np.concatenate([tpl.row_lb, np.full(L * self.slots, -np.inf)]),
+                       row_ub=np.concatenate([tpl.row_ub, np.full(L * self.slots, np.inf)]))
+        self._h = persistent_model(milp, time_limit_s=self.time_limit, mip_rel_gap=0.0)
+        self._pos_map, self._first, self._n_base = pos_map, first, n_base_rows
+        self._var_rows = np.arange(n_base_rows, first, dtype=np.int32)   # compatibility + tail rows
+        self._x0 = tpl.x_cols[0].astype(np.int32)
+        self._cost = tpl.c.copy()
+        self._used = np.zeros(0, dtype=np.int32)
+        self._coef: dict[int, np.ndarray] = {}
+
+    def solve(self, x0, hi, cost, rows) -> tuple[str, np.ndarray | None, float]:
+        h = self._h
+        h.change_col_bounds(self._x0, x0, x0)
+        h.change_row_bounds(self._var_rows, np.full(len(self._var_rows), -np.inf), hi)
+        diff = np.flatnonzero(cost != self._cost)
+        if diff.size:
+            h._h.changeColsCost(len(diff), diff.astype(np.int32), cost[diff].astype(float))
+            self._cost = cost.copy()
+        count = np.zeros(self.L, dtype=int)
+        used, lo_all, up_all = [], [], []
+        for ks, dirs, lo, up in rows:
+            for k, f, a, b in zip(ks, dirs, lo, up):
+                q = count[k]
+                if q >= self.slots:
+                    return "error: too many collision rows", None, float("nan")
+                count[k] += 1
+                row = self._first + k * self.slots + q
+                coef = f @ self._pos_map[k][:, self._cols[k]]
+                if not np.array_equal(coef, self._coef.get(row)):  # most rows keep their face step after step
+                    for col, val in zip(self._cols[k], coef):
+                        h.change_coeff(row, int(col), float(val))
+                    self._coef[row] = coef
+                used.append(row)
+                lo_all.append(a)
+                up_all.append(b)
+        used = np.array(used, dtype=np.int32)
+        free = np.setdiff1d(self._used, used).astype(np.int32)
+        if free.size:
+            h.change_row_bounds(free, np.full(free.size, -np.inf), np.full(free.size, np.inf))
+        if used.size:
+            h.change_row_bounds(used, np.array(lo_all, dtype=float), np.array(up_all, dtype=float))
+        self._used = used
+        h.run(self.time_limit)
+        res = h.result(0.0)
+        if not res.has_solution or res.x is None:
+            return res.status, None, float("nan")
+        return res.status, res.x, res.objective

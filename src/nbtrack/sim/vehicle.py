@@ -194,6 +194,8 @@ class MPCPilot:
     def cold_start(self) -> None:
         """Restart every controller's solvers cold (their plans are kept)."""
         self.mpc.cold_start()
+        if self.plans is not None:
+            self.plans.cold_start()
 
     def state_dict(self) -> dict:
         """Every vehicle's controller memory (its last plan and its age)."""
