@@ -33,7 +33,8 @@ import numpy as np
 from tqdm import tqdm
 
 from .. import metrics
-from ..control import DistributedMPC, MPCParams
+from ..control import DistributedMPC, MPCParams, plans
+from ..control.plans import PlanCoordinator
 from ..errors import InputError
 from ..levels import ON_LEVEL_DECADES
 from ..mapping import Exchange
@@ -80,10 +81,13 @@ def check_fits(scn: Scenario, fld: Field) -> list[str]:
                              f"a position inside the plume's work area x in [{g.xmin:g}, {g.xmax:g}] m, "
                              f"y in [{g.ymin:g}, {g.ymax:g}] m")
     warnings = []
-    if len(scn.vehicles) > scn.control.n_max:
-        warnings.append(f"{len(scn.vehicles)} vehicles but control.n_max = {scn.control.n_max}: each vehicle "
-                        "avoids only its n_max - 1 nearest neighbours, so d_col is not guaranteed in dense "
-                        "groups (README, 'Safety above n_max'); check min_pair_distance_m")
+    params = mpc_params(scn, fld)
+    if plans.active(params, len(scn.vehicles)):
+        warnings += plans.start_warnings(params, np.array([v.start for v in scn.vehicles], dtype=float))
+    elif len(scn.vehicles) > scn.control.n_max:
+        warnings.append(f"{len(scn.vehicles)} vehicles but control.n_max = {scn.control.n_max} and control.plans = "
+                        "\"off\": each vehicle avoids only its n_max - 1 nearest neighbours, so d_col is not guaranteed "
+                        "in dense groups (README, 'Safety above n_max'); check min_pair_distance_m")
     warnings += geometry_warnings(scn, fld)
     top = float(fld.values.max())
     for lv in scn.levels:
@@ -149,7 +153,9 @@ class Mission:
         self.vehicles = build_vehicles(scn, fld)
         self.fault_rng = faults.generator(scn.seed, n)
         self.exchange = Exchange([v.map for v in self.vehicles])
-        self.pilot = MPCPilot(DistributedMPC(mpc_params(scn, fld)), self.dt, n)
+        mpc = DistributedMPC(mpc_params(scn, fld))
+        coordinator = PlanCoordinator(mpc, [v.start for v in scn.vehicles]) if plans.active(mpc.params, n) else None
+        self.pilot = MPCPilot(mpc, self.dt, n, coordinator)
         self.record = Recorder(n, scn.steps)
         self.k = 0
         self.wall_s = 0.0  # wall time spent stepping, s (summed over resumed segments)
@@ -234,11 +240,13 @@ class Mission:
         scn = self.scenario
         alive = self.alive
         if alive.all() and not scn.faults.comm:
-            self.exchange.share(positions, scn.comm_range)
+            self.pilot.deliver(self.exchange.share(positions, scn.comm_range))
             return
         adj = faults.delivered_links(scn.faults, positions, alive, scn.comm_range, self.t, self.fault_rng,
                                      self.record.comm)
-        self.exchange.share_components(components(adj))
+        comps = components(adj)
+        self.exchange.share_components(comps)
+        self.pilot.deliver(comps)
 
     def _record(self, k: int, step: TeamStep, truth) -> None:
         """Step ``k``'s samples (their true values from ``truth``, the field at the step's time),
@@ -248,7 +256,7 @@ class Mission:
                            for v, p, z in step.samples)
         for v, info in step.flight.solves:
             rec.solve_seconds.append(info.solve_time_s)
-            rec.time_limit_hits += info.status == "time_limit"
+            rec.time_limit_hits += info.status.startswith("time_limit")
             if info.fallback:
                 rec.fallbacks += 1
                 rec.fallback_log.append({"t": t, "vehicle": v, "reason": info.fallback_reason,
@@ -451,6 +459,8 @@ def _evaluate(mission: Mission, out: Path | None) -> Result:
     span = span_warning(mission.field, mission.start_time, mission.start_time + rec.done * mission.dt)
     values["warnings"] += [span] if span else []
     values["faults"] = {"vehicles_lost": int((~mission.alive).sum()), **rec.comm}
+    if mission.pilot.plans is not None:  # communicated plans (docs/control.md, 'Safety by construction')
+        values["plans"] = dict(mission.pilot.plans.counts)
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)
     result = Result(scn, fld, rec, values, reconstruction_log10=final, plume=mission.field)
