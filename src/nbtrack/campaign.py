@@ -347,8 +347,10 @@ def plume_bytes(spec: RunSpec) -> bytes | None:
     Raises :class:`InputError` naming the file when it cannot be read."""
     from .files import MAX_FILE_BYTES
 
+    from .plume.family import parse_source
+
     source = spec.scenario.get("plume", "default")
-    if source == "default":
+    if source == "default" or parse_source(source) is not None:  # generated on the worker
         return None
     path = Path(source)
     try:

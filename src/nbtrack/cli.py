@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .errors import NbtrackError, shorten
+from .errors import InputError, NbtrackError, shorten
 
 
 # --- nbtrack plume ---------------------------------------------------------------
@@ -19,6 +19,8 @@ def _add_plume(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plume", help="write the default (or a given) plume field and its picture")
     p.add_argument("field", nargs="?", help="a NetCDF/GeoTIFF field or a receptor table (CSV, AERMOD "
                    "PLOTFILE) to show instead of the default")
+    p.add_argument("--family", type=int, metavar="SEED", help="show the plume family's member SEED "
+                   "(nbtrack.plume.family; a scenario names it as plume = \"family:SEED\")")
     p.add_argument("--out", type=Path, help="NetCDF file to write (CF-style, kg m-3)")
     p.add_argument("--png", type=Path, help="PNG picture to write (log scale, level contours)")
     p.add_argument("--geojson", type=Path, help="GeoJSON file of the true contours of the paper's levels "
@@ -57,9 +59,15 @@ def _cmd_plume(args: argparse.Namespace) -> int:
                                    (args.geojson, "--geojson", (".geojson", ".json"))):
         if path is not None:
             _output_file(path, option, suffixes)  # before any work: a bad name is one line, nothing written
+    if args.field and args.family is not None:
+        raise InputError("--family", args.family, "either a field file or --family SEED, not both")
     if args.field:
         fld = plume.read_field(args.field, **_read_options(args))
         starts, source = None, None
+    elif args.family is not None:
+        member = plume.family(args.family)
+        fld, starts, source = member.field, plume.DEFAULT_START, (member.plume.source_x, member.plume.source_y)
+        print(f"family seed {member.seed}: class {member.klass}, {member.record['rejections']} draws rejected")
     else:
         p = plume.DEFAULT_PLUME
         fld, starts, source = plume.default_plume(), plume.DEFAULT_START, (p.source_x, p.source_y)

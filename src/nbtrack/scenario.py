@@ -26,6 +26,7 @@ from .config import (Control, Faults, Outage, Output, PlumeOptions, Sampling, Se
                      as_tuples)
 from .errors import InputError
 from .files import MAX_FILE_BYTES, read_text  # noqa: F401 (read_text is used by the other readers too)
+from .plume.family import parse_source as family_seed
 
 #: Limits of a scenario (docs/robustness.md): checked before anything costly.
 MAX_VEHICLES = 1000
@@ -59,7 +60,7 @@ class Scenario(Section):
     seed: int = Field(default=1, ge=0, description="seed of every random choice")
     duration: float = Field(default=6.5 * 3600, gt=0, le=MAX_DURATION_S, description="T_sim, s (at most 7 days)")
     plume: str = Field(default="default", min_length=1, max_length=4096,
-                       description='"default" or a NetCDF/GeoTIFF file')
+                       description='"default", "family:SEED" (nbtrack.plume.family) or a NetCDF/GeoTIFF file')
     plume_options: PlumeOptions = PlumeOptions()
     comm_range: float = Field(default=4000.0, gt=0, description="physical communication range, m")
     vehicles: tuple[Vehicle, ...] = Field(min_length=1, max_length=MAX_VEHICLES)
@@ -83,6 +84,7 @@ class Scenario(Section):
             raise InputError("sampling.strategy", self.sampling.strategy, str(exc)) from None
         self._check_vehicles()
         self._check_faults()
+        family_seed(self.plume)  # "family:SEED" names a seed, or InputError
         return self
 
     def _check_vehicles(self) -> None:

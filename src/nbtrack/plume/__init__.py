@@ -6,10 +6,12 @@
 - :func:`read_table` -- receptor tables and AERMOD PLOTFILEs, gridded (:mod:`.points`)
 - :class:`GeoRef`, :func:`to_lonlat`, :func:`from_lonlat` -- a field's metres on Earth (:mod:`.geo`)
 - :func:`write_contours`, :func:`contours_geojson` -- super-level sets as GeoJSON (:mod:`.contours`)
+- :func:`family` -- a seeded family of Gaussian plumes with the hard cases covered (:mod:`.family`)
 - the publication picture of a field: :func:`nbtrack.plots.plot_field`
 """
 
 from .contours import contours_geojson, superlevel_geometry, write_contours, write_field_contours
+from .family import FamilyPlume, FamilyRanges, family, family_field
 from .field import LOG_FLOOR, Field, LevelRegion
 from .gaussian import (
     DEFAULT_GRID,
@@ -31,7 +33,7 @@ from .points import grid_points, read_table
 PAPER_LEVELS = (1e-7, 1e-6, 1e-5)
 
 __all__ = [
-    "DEFAULT_GRID", "DEFAULT_PLUME", "DEFAULT_START", "DEFAULT_START_AREA", "LOG_FLOOR",
+    "DEFAULT_GRID", "DEFAULT_PLUME", "FamilyPlume", "FamilyRanges", "family", "family_field", "DEFAULT_START", "DEFAULT_START_AREA", "LOG_FLOOR",
     "PAPER_LEVELS", "STABILITY_CLASSES", "Field", "GaussianPlume", "GeoRef", "LevelRegion",
     "briggs_sigmas", "contours_geojson", "default_plume", "from_lonlat", "gaussian_plume",
     "grid_points", "read_field", "read_table", "start_positions", "superlevel_geometry",

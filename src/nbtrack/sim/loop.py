@@ -37,7 +37,8 @@ from ..errors import InputError
 from ..levels import ON_LEVEL_DECADES
 from ..mapping import Exchange
 from ..mapping.sharing import components
-from ..plume import Field, default_plume, read_field
+from ..plume import Field, default_plume, family_field, read_field
+from ..plume.family import parse_source as family_seed
 from ..sampling import TeamContext, bind_team, make_sampler, new_map
 from ..scenario import Scenario, from_toml, paper_scenario
 from . import checkpoint, faults, folder
@@ -52,9 +53,13 @@ DISTANCE_TOL_M = 1e-6
 
 
 def load_field(scn: Scenario, plume: str | Path | None = None) -> Field:
-    """The field a scenario flies in: ``plume`` if given, else the scenario's (``"default"``)."""
+    """The field a scenario flies in: ``plume`` if given, else the scenario's (``"default"``,
+    ``"family:SEED"`` or a file)."""
     source = str(plume) if plume is not None else scn.plume
-    return default_plume() if source == "default" else read_field(source, **scn.plume_options.read_options())
+    if source == "default":
+        return default_plume()
+    seed = family_seed(source)
+    return family_field(seed) if seed is not None else read_field(source, **scn.plume_options.read_options())
 
 
 def check_fits(scn: Scenario, fld: Field) -> list[str]:
