@@ -82,9 +82,10 @@ from ..config import Sampling
 from ..errors import InputError
 from ..levels import ON_LEVEL_DECADES
 from ..mapping import CellStats, ProbabilisticMap, Window
+from ..mapping.estimate import cell_index
 from ..mapping.gradient import LocalLinearEstimator
-from .base import Sampler, TeamContext, register
-from .two_stage import TwoStageSampler, variance_score
+from .base import Sampler, TeamContext, random_argmin, register
+from .two_stage import Proposal, TwoStageSampler, variance_score
 
 #: Closeness width w of the crossing score, m.
 DEFAULT_WIDTH_M = 20.0
@@ -121,6 +122,19 @@ DEFAULT_CLOSE_M = 50.0
 DEFAULT_CLOSE_WEIGHT = 30.0
 #: A teammate's newest sample older than this (relative to this vehicle's own newest) is ignored, s.
 SPREAD_MAX_AGE_S = 300.0
+#: The climb (:class:`Climb`, issue 20): longest step, m (2 d_act: reachable at 10 m/s well
+#: inside the 25 s point lifetime), kernel length of its wide plane fit, m, smallest slope it
+#: follows, log10 units per m (~5x the standard error of a slope fitted over ~400 m with
+#: sigma = 0.01), zigzag angle off the slope, degrees, and the share of the estimated distance to
+#: the crossing a step may take.
+CLIMB_STEP_M = 180.0
+CLIMB_LENGTH_M = 150.0
+CLIMB_G_MIN = 5e-5
+CLIMB_ZIGZAG_DEG = 20.0
+#: Weight of the climb's momentum (the direction of the vehicle's last ``CLIMB_MEMORY`` own samples).
+CLIMB_MOMENTUM = 1.0
+CLIMB_MEMORY = 4
+CLIMB_REACH_SHARE = 0.7
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
 
@@ -260,6 +274,98 @@ class Spread:
         return out
 
 
+@dataclass(frozen=True)
+class Climb:
+    """Climb (or descend) towards a level far out of reach along a wide plane fit (issue 20).
+
+    In a faint tail 2-4 decades below the level, or on a plume's centreline (a ridge), the
+    approach mode's +-d_act steps over 35 m plane fits zigzag: on the family's long plumes
+    the climb to 1e-6 / 1e-5 took ~2400-2700 s. Here, while the own cell's estimate from a plane
+    fitted with a wide kernel (``length_m``, reach 3 l) is more than ``approach_decades`` from the
+    level and its slope is at least ``g_min``, the step aims at
+
+        a = p + L R(+-zigzag) s g / |g|,   L = clip(share |mu - l| / |g|, d_act, step_m)
+
+    (``s`` = +1 below the level, -1 above; the side of the zigzag alternates with the number of
+    samples in the map, so the fit stays two-dimensional across a ridge and the vehicle climbs
+    along it). Stage 1 takes the ``n_c`` cells nearest ``a``, stage 2 the one whose (wide)
+    estimate is closest to the level (eq. 16). Fewer, longer steps: fewer samples off the level.
+    """
+
+    step_m: float = CLIMB_STEP_M
+    length_m: float = CLIMB_LENGTH_M
+    g_min: float = CLIMB_G_MIN
+    zigzag_deg: float = CLIMB_ZIGZAG_DEG
+    reach_share: float = CLIMB_REACH_SHARE
+    approach_decades: float = APPROACH_DECADES
+    momentum: float = CLIMB_MOMENTUM
+    memory: int = CLIMB_MEMORY
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.momentum, (int, float)) and math.isfinite(self.momentum) and self.momentum >= 0):
+            raise InputError("climb.momentum", self.momentum, "a finite weight >= 0")
+        if not (isinstance(self.memory, int) and self.memory >= 1):
+            raise InputError("climb.memory", self.memory, "an integer number of samples >= 1")
+        for name in ("step_m", "length_m", "g_min", "reach_share", "approach_decades"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(f"climb.{name}", v, "a finite number > 0")
+        if not (isinstance(self.zigzag_deg, (int, float)) and 0 <= self.zigzag_deg < 90):
+            raise InputError("climb.zigzag_deg", self.zigzag_deg, "an angle in [0, 90) degrees")
+
+    def estimator(self, dx: float) -> LocalLinearEstimator:
+        """The wide plane fit (no forgetting: the slope of a static tail does not age)."""
+        return LocalLinearEstimator(dx, length_m=self.length_m, reach_m=3.0 * self.length_m)
+
+    def heading(self, map: ProbabilisticMap, ux: float, uy: float) -> tuple[float, float]:
+        """The unit slope direction ``(ux, uy)`` plus ``momentum`` times the unit direction of the
+        vehicle's last ``memory`` own samples where that leads uphill too: on a ridge the slopes
+        across it flip from step to step and cancel, the one along it adds up."""
+        own = np.flatnonzero(map.column("vehicle") == map.vehicle)
+        if self.momentum == 0 or own.size <= self.memory:
+            return ux, uy
+        xs, ys = map.column("x"), map.column("y")
+        mx, my = xs[own[-1]] - xs[own[-1 - self.memory]], ys[own[-1]] - ys[own[-1 - self.memory]]
+        n = math.hypot(mx, my)
+        if n == 0 or mx * ux + my * uy <= 0:
+            return ux, uy
+        hx, hy = ux + self.momentum * mx / n, uy + self.momentum * my / n
+        h = math.hypot(hx, hy)
+        return hx / h, hy / h
+
+    def select(self, map: ProbabilisticMap, estimator: LocalLinearEstimator, x: float, y: float,
+               level_log10: float, params: Sampling, rng: np.random.Generator):
+        """The climb's decision (a :class:`~nbtrack.sampling.two_stage.Proposal`), or None where
+        the level is within reach, nothing is known or the slope is too flat."""
+        g = map.grid
+        here = map.stats(Window.around(g, x, y, 0.0), estimator)
+        mu = float(here.mean.ravel()[0])
+        gx, gy = float(here.grad_x.ravel()[0]), float(here.grad_y.ravel()[0])
+        slope, gap = math.hypot(gx, gy), level_log10 - mu
+        if mu <= stats_prior(here, map) + PLUME_SEEN_DECADES or abs(gap) <= self.approach_decades or slope < self.g_min:
+            return None
+        step = min(self.step_m, max(params.action_range, self.reach_share * abs(gap) / slope))
+        side = 1.0 if len(map) % 2 else -1.0
+        turn = math.radians(self.zigzag_deg) * side
+        ux, uy = self.heading(map, math.copysign(1.0, gap) * gx / slope, math.copysign(1.0, gap) * gy / slope)
+        ax = x + step * (ux * math.cos(turn) - uy * math.sin(turn))
+        ay = y + step * (ux * math.sin(turn) + uy * math.cos(turn))
+        ax, ay = min(max(ax, g.xmin), g.xmax), min(max(ay, g.ymin), g.ymax)
+        window = Window.around(g, ax, ay, g.dx * 1.5)
+        stats = map.stats(window, estimator)
+        ys, xs = g.y[window.iy0:window.iy1], g.x[window.ix0:window.ix1]
+        dist = np.hypot(ys[:, None] - ay, xs[None, :] - ax).ravel()
+        own = cell_index(g, x, y)
+        flat_own = (own[0] - window.iy0) * window.shape[1] + (own[1] - window.ix0)
+        if 0 <= own[0] - window.iy0 < window.shape[0] and 0 <= own[1] - window.ix0 < window.shape[1]:
+            dist[flat_own] = np.inf  # never the own cell
+        cand = np.argsort(dist, kind="stable")[: params.n_candidates]  # stage 1: nearest the aim
+        pick = int(cand[random_argmin(np.abs(stats.mean.ravel()[cand] - level_log10), rng)])  # eq. 16
+        iy, ix = window.iy0 + pick // window.shape[1], window.ix0 + pick % window.shape[1]
+        cx, cy = g.centre_of(iy, ix)
+        return Proposal(float(cx), float(cy), (int(iy), int(ix)), cand, stats)
+
+
 class TrackingSampler(TwoStageSampler):
     """The two-stage sampler with a search mode while the plume has not been seen (module doc).
 
@@ -269,11 +375,25 @@ class TrackingSampler(TwoStageSampler):
     """
 
     def __init__(self, params: Sampling, score, estimator, name: str, search: bool = True,
-                 spread: Spread | None = None):
+                 spread: Spread | None = None, climb: Climb | None = None):
         super().__init__(params, score, estimator, name)
         self.search = search
         self.spread = spread
+        self.climb = climb
+        self._climb_estimators: dict[float, LocalLinearEstimator] = {}
         self.team: TeamContext | None = None
+
+    def select(self, map: ProbabilisticMap, position, level: float, rng: np.random.Generator):
+        """The climb's step (:class:`Climb`) while the level is far out of reach, else both stages."""
+        if self.climb is not None:
+            dx = map.grid.dx
+            if dx not in self._climb_estimators:
+                self._climb_estimators[dx] = self.climb.estimator(dx)
+            prop = self.climb.select(map, self._climb_estimators[dx], float(position[0]), float(position[1]),
+                                     math.log10(level), self.params, rng)
+            if prop is not None:
+                return prop
+        return super().select(map, position, level, rng)
 
     def bind(self, team: TeamContext) -> None:
         """Take the team context (which teammates share this vehicle's level)."""
@@ -330,14 +450,15 @@ def make_linear_straddle(params: Sampling) -> Sampler:
 
 def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
-               approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True) -> Sampler:
+               approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True,
+               climb: Climb | None = None) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
-    (``inf``: never)."""
+    (``inf``: never), the climb of :class:`Climb` (``None``: not)."""
     score = CrossingScore(params.noise_variance, width_m, recency=recency, approach_decades=approach_decades,
                           cell_resolution=cell_resolution)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
-    return TrackingSampler(params, score, estimator, name, spread=spread)
+    return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb)
 
 
 #: The tracking strategies, registered by name:
@@ -359,5 +480,6 @@ for _name, _factory in {
     "track": make_track,
     "track-nospread": lambda p: make_track(p, name="track-nospread", spread=None),
     "track-noapproach": lambda p: make_track(p, name="track-noapproach", approach_decades=math.inf),
+    "track-climb": lambda p: make_track(p, name="track-climb", climb=Climb()),
 }.items():
     register(_name, _factory)
