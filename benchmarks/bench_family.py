@@ -40,6 +40,7 @@ from nbtrack.levels import ON_LEVEL_DECADES
 from nbtrack.plume import family
 from nbtrack.plume.family import CLASSES, LEVELS
 from nbtrack.sampling import make_sampler
+from nbtrack.sampling.track import Climb, make_track
 from nbtrack.sim.harness import HarnessConfig, fly
 
 TUNING = range(0, 50)
@@ -68,16 +69,24 @@ def check_protocol(seeds: list[int], final: bool) -> None:
         raise InputError("--seeds", held[:5], "tuning seeds 0-49 (held-out seeds need --final)")
 
 
-def fly_plume(seed: int, sampler: str, hours: float, long_hours: float, levels) -> list[dict]:
+def make(sampler: str, params, climb: dict | None):
+    """The sampler ``sampler``, or with ``climb`` settings ``track`` with that :class:`Climb` (an ablation)."""
+    if climb is None:
+        return make_sampler(sampler, params)
+    return make_track(params, name=sampler, climb=Climb(**climb))
+
+
+def fly_plume(seed: int, sampler: str, hours: float, long_hours: float, levels, climb=None) -> list[dict]:
     """Every level of family plume ``seed``, one flight each of ``long_hours``: its records."""
     member = family(seed)
     fld, start = member.field, tuple(member.record["start"])
-    config = HarnessConfig(hours=long_hours, samplers=(sampler,), levels=tuple(levels))
+    config = HarnessConfig(hours=long_hours, samplers=("track",), levels=tuple(levels))  # flown: make()
     lv = fld.log10()
     out = []
+    distance = {d["level"]: d["start_distance_m"] for d in member.record["levels"]}
     for level in levels:
         t0 = time.perf_counter()
-        f = fly(fld, make_sampler(sampler, config.sampling), level, start, seed, config, "tail")
+        f = fly(fld, make(sampler, config.sampling, climb), level, start, seed, config, "tail")
         wall = time.perf_counter() - t0
         contour = metrics.contour_points(lv, fld.grid, math.log10(level), 10.0)
         short = f.sample_t <= hours * 3600.0
@@ -89,8 +98,9 @@ def fly_plume(seed: int, sampler: str, hours: float, long_hours: float, levels) 
                     "on_level_after_reach": float(after.mean()) if after.size else float("nan"),
                     "first_reach_s": float(f.sample_t[hit[0]]) if hit.size else float("nan"),
                     "coverage": metrics.coverage(contour, f.sample_xy[short]),
-                    "coverage_long": metrics.coverage(contour, f.sample_xy),
-                    "samples": int(short.sum()), "wall_s": wall,
+                    "coverage_long": metrics.coverage(contour, f.sample_xy) if long_hours > hours else float("nan"),
+                    "samples": int(short.sum()), "start_distance_m": distance.get(level, float("nan")),
+                    "wall_s": wall,
                     "track": f.track[: int(round(hours * 3600.0 / config.control.sample_time)) + 1],
                     "sample_xy": f.sample_xy[short], "sample_true_log10": f.sample_true_log10[short]})
     return out
@@ -105,7 +115,8 @@ def summary(rows: list[dict], levels, long_hours: float) -> list[dict]:
         after = np.array([x["on_level_after_reach"] for x in r])
         reach = np.array([x["first_reach_s"] for x in r])
         cov = np.array([x["coverage"] for x in r])
-        cov_long = np.array([x["coverage_long"] for x in r])
+        cov_long = np.array([x["coverage_long"] for x in r if math.isfinite(x["coverage_long"])])
+        long_hours = long_hours if cov_long.size else 0.0
         ok = np.isfinite(reach)
         out.append({"level": level, "plumes": len(r), "goal_share": float(np.mean(on >= GOAL)),
                     "on_level_median": float(np.median(on)), "on_level_worst": float(on.min()),
@@ -117,7 +128,8 @@ def summary(rows: list[dict], levels, long_hours: float) -> list[dict]:
                     "coverage_median": float(np.median(cov)), "coverage_min": float(cov.min()),
                     "coverage_long_median": float(np.median(cov_long)) if long_hours else float("nan"),
                     "coverage_long_share_95": float(np.mean(cov_long >= 0.95)) if long_hours else float("nan"),
-                    "coverage_long_min": float(cov_long.min()) if long_hours else float("nan")})
+                    "coverage_long_min": float(cov_long.min()) if long_hours else float("nan"),
+                    "coverage_long_plumes": int(cov_long.size)})
     return out
 
 
@@ -141,7 +153,8 @@ def print_tables(rows: list[dict], table: list[dict], hours: float, long_hours: 
               f"({t['on_level_worst']:.3f}) | {t['after_reach_median']:.3f} ({t['after_reach_worst']:.3f}) | "
               f"{t['first_reach_median_s']:.0f} ({t['first_reach_worst_s']:.0f}) | {t['reached_share']:.2f} | "
               f"{t['coverage_median']:.3f} ({t['coverage_min']:.3f}) | "
-              + (f"{t['coverage_long_median']:.3f} ({t['coverage_long_min']:.3f}), {t['coverage_long_share_95']:.2f} |"
+              + (f"{t['coverage_long_median']:.3f} ({t['coverage_long_min']:.3f}), {t['coverage_long_share_95']:.2f}"
+                 f" of {t['coverage_long_plumes']} |"
                  if long_hours else "— |"))
     plumes = per_plume(rows)
     every = np.mean([p["worst"] >= GOAL for p in plumes.values()])
@@ -193,6 +206,9 @@ def main() -> None:
     ap.add_argument("--sampler", default="track")
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--coverage-hours", type=float, default=0.0, help="also the coverage after this long (6.5)")
+    ap.add_argument("--coverage-seeds", help="fly --coverage-hours only on these seeds (default: all)")
+    ap.add_argument("--climb", help="fly track with Climb(KEY=VALUE,...) instead of --sampler (ablations), "
+                    "e.g. momentum=0 or step_m=240")
     ap.add_argument("--levels", default=",".join(f"{lv:g}" for lv in LEVELS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path)
@@ -201,17 +217,25 @@ def main() -> None:
     check_protocol(seeds, args.final)
     levels = tuple(float(v) for v in args.levels.split(","))
     long_hours = max(args.hours, args.coverage_hours)
+    climb = None
+    if args.climb is not None:
+        climb = {k: (int(v) if k == "memory" else float(v))
+                 for k, v in (kv.split("=") for kv in args.climb.split(",") if kv)}
+        args.sampler = f"track+climb({args.climb})"
     t0 = time.perf_counter()
+    longer = set(seed_list(args.coverage_seeds)) if args.coverage_seeds else set(seeds)
+    flown = [long_hours if s in longer else args.hours for s in seeds]
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
         parts = pool.map(fly_plume, seeds, [args.sampler] * len(seeds), [args.hours] * len(seeds),
-                         [long_hours] * len(seeds), [levels] * len(seeds))
+                         flown, [levels] * len(seeds), [climb] * len(seeds))
         rows = [r for part in parts for r in part]
     wall = time.perf_counter() - t0
     table = summary(rows, levels, args.coverage_hours)
     print(f"# {args.sampler} on family seeds {args.seeds} ({len(seeds)} plumes), {args.hours:g} h"
-          f"{f' (+ coverage at {long_hours:g} h)' if args.coverage_hours else ''}; {args.workers} workers, "
+          f"{f' (+ coverage at {long_hours:g} h on seeds {args.coverage_seeds or args.seeds})' if args.coverage_hours else ''}; "
+          f"{args.workers} workers, "
           f"wall {wall:.0f} s, load {os.getloadavg()[0]:.1f}\n")
-    print_tables(rows, table, args.hours, long_hours)
+    print_tables(rows, table, args.hours, args.coverage_hours)
     if args.out:
         write_out(args.out, rows, table, levels)
         print(f"\nwrote {args.out}/runs.csv, summary.json, worst-*.png")

@@ -88,3 +88,13 @@ def test_cli_plume_family(capsys):
     assert main(["plume", "--family", "2"]) == 0
     out = capsys.readouterr().out
     assert "class cliff" in out and out.count(": closed") == 3
+
+
+def test_a_sweep_varies_family_plumes_generated_on_the_workers(tmp_path):
+    from nbtrack.campaign import load_sweep, plan, plume_bytes
+
+    f = tmp_path / "s.toml"
+    f.write_text('name = "f"\nstrategies = ["track"]\nseeds = [1]\n[vary]\nplume = ["family:1", "family:2"]\n')
+    specs = plan(load_sweep(f), tmp_path / "out")
+    assert [s.scenario["plume"] for s in specs] == ["family:1", "family:2"]
+    assert all(plume_bytes(s) is None for s in specs)

@@ -234,18 +234,29 @@ def _contour_length(fld: Field, level: float) -> float:
 
 def measure(fld: Field, start) -> dict:
     """What the family's classes are judged on: per level ``closed``, ``width_m`` (largest disc,
-    m) and ``contour_m`` (length, m); ``cliff_decades`` (largest jump of log10 c between
-    neighbouring cells across the lowest level); ``start_decades`` (below the lowest level)."""
+    m), ``contour_m`` (length, m) and ``start_distance_m`` (from the start to the region, m);
+    ``cliff_decades`` (largest jump of log10 c between neighbouring cells across the lowest
+    level); ``start_decades`` (below the lowest level)."""
     out: dict = {"levels": []}
     lv = fld.log10()
     for level in LEVELS:
         reg = fld.level_region(level)
         out["levels"].append({"level": level, "closed": reg.closed, "width_m": reg.width,
-                              "contour_m": _contour_length(fld, level)})
+                              "contour_m": _contour_length(fld, level),
+                              "start_distance_m": _distance_to(fld, level, start)})
     l0 = math.log10(LEVELS[0])
     out["cliff_decades"] = _cliff(lv, l0)
     out["start_decades"] = float(l0 - math.log10(max(float(fld.at(*start)), 1e-30)))
     return out
+
+
+def _distance_to(fld: Field, level: float, start) -> float:
+    """Distance (m) from ``start`` to the nearest cell centre at or above ``level`` (inf if none)."""
+    iy, ix = np.nonzero(fld.values >= level)
+    if iy.size == 0:
+        return math.inf
+    x, y = fld.grid.centre_of(iy, ix)
+    return float(np.min(np.hypot(x - start[0], y - start[1])))
 
 
 def _cliff(lv: np.ndarray, l0: float) -> float:

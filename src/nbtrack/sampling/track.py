@@ -290,6 +290,8 @@ class Climb:
     samples in the map, so the fit stays two-dimensional across a ridge and the vehicle climbs
     along it). Stage 1 takes the ``n_c`` cells nearest ``a``, stage 2 the one whose (wide)
     estimate is closest to the level (eq. 16). Fewer, longer steps: fewer samples off the level.
+    Once any sample of the map came within ``approach_decades`` of the level the climb is off
+    (:meth:`level_seen`): the approach mode and the tracking take over from there.
     """
 
     step_m: float = CLIMB_STEP_M
@@ -317,6 +319,13 @@ class Climb:
         """The wide plane fit (no forgetting: the slope of a static tail does not age)."""
         return LocalLinearEstimator(dx, length_m=self.length_m, reach_m=3.0 * self.length_m)
 
+    def level_seen(self, map: ProbabilisticMap, level_log10: float) -> bool:
+        """True once a sample of the map lies within ``approach_decades`` of the level: the climb
+        only brings a vehicle to its level the first time (near a source, where a wide plane fits a
+        cliff poorly, climbing on would shuttle a vehicle around a small region it has found)."""
+        z = map.column("z")
+        return bool(z.size and np.min(np.abs(z - level_log10)) <= self.approach_decades)
+
     def heading(self, map: ProbabilisticMap, ux: float, uy: float) -> tuple[float, float]:
         """The unit slope direction ``(ux, uy)`` plus ``momentum`` times the unit direction of the
         vehicle's last ``memory`` own samples where that leads uphill too: on a ridge the slopes
@@ -337,6 +346,8 @@ class Climb:
                level_log10: float, params: Sampling, rng: np.random.Generator):
         """The climb's decision (a :class:`~nbtrack.sampling.two_stage.Proposal`), or None where
         the level is within reach, nothing is known or the slope is too flat."""
+        if self.level_seen(map, level_log10):
+            return None
         g = map.grid
         here = map.stats(Window.around(g, x, y, 0.0), estimator)
         mu = float(here.mean.ravel()[0])
