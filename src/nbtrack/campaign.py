@@ -372,8 +372,10 @@ def plume_bytes(spec: RunSpec) -> bytes | None:
     Raises :class:`InputError` naming the file when it cannot be read."""
     from .files import MAX_FILE_BYTES
 
+    from .plume.family import parse_source
+
     source = spec.scenario.get("plume", "default")
-    if source in ("default", "puff"):  # embedded models: nothing to send
+    if source in ("default", "puff") or parse_source(source) is not None:  # embedded models: generated on the worker
         return None
     path = Path(source)
     try:

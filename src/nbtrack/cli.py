@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .errors import NbtrackError, shorten
+from .errors import InputError, NbtrackError, shorten
 
 
 # --- nbtrack plume ---------------------------------------------------------------
@@ -21,6 +21,8 @@ def _add_plume(sub: argparse._SubParsersAction) -> None:
                    "PLOTFILE) to show instead of the default; \"puff\": the default puff model")
     p.add_argument("--scenario", type=Path, help="show the plume of this scenario TOML (its plume, [puff] "
                    "section and plume_options)")
+    p.add_argument("--family", type=int, metavar="SEED", help="show the plume family's member SEED "
+                   "(nbtrack.plume.family; a scenario names it as plume = \"family:SEED\")")
     p.add_argument("--out", type=Path, help="NetCDF file to write (CF-style, kg m-3); a field in time "
                    "writes its frames along a CF time dimension (--hours, --every, --window)")
     g = p.add_argument_group("a field in time (the puff model, a NetCDF series)")
@@ -70,11 +72,17 @@ def _cmd_plume(args: argparse.Namespace) -> int:
                                    (args.geojson, "--geojson", (".geojson", ".json"))):
         if path is not None:
             _output_file(path, option, suffixes)  # before any work: a bad name is one line, nothing written
+    if (args.field or args.scenario is not None) and args.family is not None:
+        raise InputError("--family", args.family, "only one of a field file, --scenario and --family SEED")
     series, start = _plume_in_time(args)
     if series is not None and series.is_dynamic:
         fld, starts, source = series.frame(start if args.at is None else args.at), None, None
     elif series is not None:
         fld, series, starts, source = series, None, None, None
+    elif args.family is not None:
+        member = plume.family(args.family)
+        fld, starts, source = member.field, plume.DEFAULT_START, (member.plume.source_x, member.plume.source_y)
+        print(f"family seed {member.seed}: class {member.klass}, {member.record['rejections']} draws rejected")
     else:
         p = plume.DEFAULT_PLUME
         fld, starts, source = plume.default_plume(), plume.DEFAULT_START, (p.source_x, p.source_y)

@@ -26,6 +26,7 @@ from .config import (Control, Faults, Outage, Output, PlumeOptions, Puff, Sampli
                      SourcePoint, VehicleLoss, WindPoint, as_tuples)
 from .errors import InputError
 from .files import MAX_FILE_BYTES, read_text  # noqa: F401 (read_text is used by the other readers too)
+from .plume.family import parse_source as family_seed
 
 #: Limits of a scenario (docs/robustness.md): checked before anything costly.
 MAX_VEHICLES = 1000
@@ -60,7 +61,8 @@ class Scenario(Section):
     duration: float = Field(default=6.5 * 3600, gt=0, le=MAX_DURATION_S, description="T_sim, s (at most 7 days)")
     plume: str = Field(default="default", min_length=1, max_length=4096,
                        description='"default" (the steady Gaussian plume), "puff" (the Gaussian puff model '
-                       'of section [puff], changing in time) or a NetCDF/GeoTIFF/table file')
+                       'of section [puff], changing in time), "family:SEED" (nbtrack.plume.family) or a '
+                       'NetCDF/GeoTIFF/table file')
     plume_options: PlumeOptions = PlumeOptions()
     puff: Puff | None = Field(default=None, description='the puff model of plume = "puff" (default: Puff())')
     comm_range: float = Field(default=4000.0, gt=0, description="physical communication range, m")
@@ -88,6 +90,7 @@ class Scenario(Section):
             raise InputError("sampling.strategy", self.sampling.strategy, str(exc)) from None
         self._check_vehicles()
         self._check_faults()
+        family_seed(self.plume)  # "family:SEED" names a seed, or InputError
         return self
 
     def _check_vehicles(self) -> None:

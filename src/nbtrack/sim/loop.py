@@ -39,8 +39,9 @@ from ..errors import InputError
 from ..levels import ON_LEVEL_DECADES
 from ..mapping import Exchange
 from ..mapping.sharing import components
-from ..plume import Field, default_plume, read_field
+from ..plume import Field, default_plume, family_field, read_field
 from ..plume.dynamic import at_time, span_warning
+from ..plume.family import parse_source as family_seed
 from ..plume.puff import PuffField
 from ..sampling import TeamContext, bind_team, make_sampler, new_map
 from ..scenario import Puff, Scenario, from_toml, paper_scenario
@@ -63,13 +64,15 @@ def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def load_field(scn: Scenario, plume: str | Path | None = None):
     """The field a scenario flies in (a :class:`~nbtrack.plume.PlumeField`): ``plume`` if given, else
-    the scenario's (``"default"``: the steady plume; ``"puff"``: the puff model of ``scn.puff``)."""
+    the scenario's (``"default"``: the steady plume; ``"puff"``: the puff model of ``scn.puff``;
+    ``"family:SEED"``: :func:`nbtrack.plume.family`)."""
     source = str(plume) if plume is not None else scn.plume
     if source == "default":
         return default_plume()
     if source == "puff":
         return PuffField(scn.puff or Puff())
-    return read_field(source, **scn.plume_options.read_options())
+    seed = family_seed(source)
+    return family_field(seed) if seed is not None else read_field(source, **scn.plume_options.read_options())
 
 
 def check_fits(scn: Scenario, fld: Field) -> list[str]:
