@@ -35,6 +35,10 @@ class InputError(NbtrackError, ValueError):
         where = f"{source}: " if source else ""
         super().__init__(f"{where}{field} = {shorten(repr(value))} is not allowed; expected {shorten(str(allowed), 400)}")
 
+    def __reduce__(self):
+        # rebuilt from its own fields, so an error raised in a worker process reaches the caller whole
+        return (type(self), (self.field, self.value, self.allowed, self.source))
+
 
 class OutputError(NbtrackError):
     """A result cannot be written: ``path`` and the reason (unwritable, full disk, ...)."""
@@ -42,6 +46,9 @@ class OutputError(NbtrackError):
     def __init__(self, path: str, reason: str):
         self.path, self.reason = path, reason
         super().__init__(f"cannot write {shorten(path, 300)}: {reason}")
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.reason))
 
 
 #: Longest value shown in an error line, characters (a 50 MB value is not echoed whole).
