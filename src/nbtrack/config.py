@@ -64,6 +64,9 @@ class Sampling(Section):
     floor: float = Field(default=1e-12, gt=0, description="concentration floor before the log, kg/m^3")
     weighting: Literal["literal", "decay", "gaussian"] = Field(
         default="literal", description="impact-area weighting of the paper's sampler (SPEC decision 3)")
+    process_noise: float = Field(default=0.0, ge=0, description="q, random-walk process noise of each cell's "
+                                 "log10 concentration, (log10 units)^2/s: a sample of age a counts with variance "
+                                 "sigma^2 + q a (0: the paper's static map; docs/dynamic.md)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Sampling":

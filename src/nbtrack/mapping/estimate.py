@@ -13,7 +13,13 @@ adds ``w / sigma^2`` to the cell's precision and ``w z / sigma^2`` to its inform
     P = sum_k w_k / sigma^2,   I = sum_k w_k z_k / sigma^2,   mean = I / P,   var = 1 / P
 
 which is the static Kalman filter started from variance infinity (cells no sample reaches keep
-the prior: mean log10(floor), variance infinity). The weighting is a :class:`Kernel` over cell
+the prior: mean log10(floor), variance infinity).
+
+Maps that forget (issue 16): with process noise ``q`` ((log10 units)^2 per s; a random walk of
+each cell's log10 concentration) a sample of age ``a`` s counts with variance ``sigma^2 + q a``,
+i.e. with the extra factor :func:`age_weight` ``= sigma^2 / (sigma^2 + q a)`` on its weight. The
+map hands the factors to the estimators in :attr:`SampleView.weight`; ``q = 0`` leaves it ``None``
+and every estimator computes exactly what it did before (the paper's static map). The weighting is a :class:`Kernel` over cell
 offsets, evaluated through its separable factors so a query is a couple of small matrix products.
 Other estimators (e.g. ones that extrapolate with a gradient) implement :class:`Estimator`.
 """
@@ -105,8 +111,32 @@ class SampleView:
     iy: np.ndarray
     ix: np.ndarray
 
+    #: Age weights :func:`age_weight` per sample (maps with process noise); ``None``: all 1 (static map).
+    weight: np.ndarray | None = None
+
     def __len__(self) -> int:
         return int(self.id.size)
+
+
+def age_weight(age_s, sigma2: float, process_noise: float) -> np.ndarray:
+    """Weight ``sigma^2 / (sigma^2 + q a)`` of samples of age ``age_s`` (s) under the random-walk
+    process noise ``q = process_noise`` ((log10 units)^2 / s): the share of a fresh sample's
+    precision an old one still carries (1 at age 0 or with ``q = 0``). Negative ages count as 0."""
+    a = np.maximum(np.asarray(age_s, dtype=float), 0.0)
+    return sigma2 / (sigma2 + process_noise * a)
+
+
+#: A sample stops counting in the reconstruction (``metrics.reconstruct``) once its standard
+#: deviation under the process noise exceeds this, log10 units (the on-level band, 10^0.25: such a
+#: sample no longer tells on which side of a level its cell lies).
+FORGET_STD_DECADES = 0.25
+
+
+def memory_s(sigma2: float, process_noise: float) -> float:
+    """Age (s) at which ``sigma^2 + q a`` reaches :data:`FORGET_STD_DECADES` squared (``inf`` for q = 0)."""
+    if process_noise <= 0:
+        return math.inf
+    return max(FORGET_STD_DECADES**2 - sigma2, 0.0) / process_noise
 
 
 @dataclass(frozen=True)
@@ -237,6 +267,8 @@ class ImpactAreaEstimator:
             return stats_from_information(window, zero, zero, prior_mean)
         a, in_y = _factor_rows(self._u, window.iy, samples.iy, k.h)  # (rank, K, rows)
         b, in_x = _factor_rows(self._v, window.ix, samples.ix, k.h)  # (rank, K, cols)
+        if samples.weight is not None:  # process noise: sample of age a counts with sigma^2 + q a
+            a = a * samples.weight[None, :, None]
         rank, n = a.shape[0], a.shape[1]
         rows, cols = window.shape
         a2 = a.reshape(rank * n, rows)

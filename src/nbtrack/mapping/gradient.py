@@ -115,7 +115,7 @@ class LocalLinearEstimator:
             base = stats_from_information(window, zero, zero, prior_mean)
             return GradientStats(base.window, base.mean, base.var, base.precision, zero, zero.copy(), prior_mean,
                                  zero.copy(), self.dx)
-        cells = _per_cell(samples, self._age_weights(samples.t))
+        cells = _per_cell(samples, self._age_weights(samples.t), samples.weight)
         a, _ = _factor_rows(self._f, window.iy, cells.iy, self.reach)  # (3, C, rows): y moments 0,1,2
         b, _ = _factor_rows(self._f, window.ix, cells.ix, self.reach)  # (3, C, cols): x moments 0,1,2
         an, az = a * cells.n[None, :, None], a * cells.z_sum[None, :, None]
@@ -164,15 +164,22 @@ class _Cells:
     age_max: np.ndarray  #: the newest one's age weight
 
 
-def _per_cell(samples: SampleView, age: np.ndarray) -> _Cells:
-    """Group ``samples`` by cell: counts, sums of z and of the age weights, the largest age weight."""
+def _per_cell(samples: SampleView, age: np.ndarray, weight: np.ndarray | None = None) -> _Cells:
+    """Group ``samples`` by cell: counts, sums of z and of the age weights, the largest age weight.
+
+    With process-noise ``weight`` (:func:`~nbtrack.mapping.estimate.age_weight`, maps that forget)
+    every sample counts with its weight: ``n`` and ``z_sum`` become weighted sums and the
+    information ``age_sum`` sums ``weight * a_i`` (the freshness ``age_max`` is unchanged)."""
     key = samples.iy * (int(samples.ix.max()) + 1) + samples.ix
     uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
     k = uniq.size
     age_max = np.zeros(k)
     np.maximum.at(age_max, inv, age)
-    return _Cells(samples.iy[first], samples.ix[first], np.bincount(inv, minlength=k).astype(float),
-                  np.bincount(inv, samples.z, k), np.bincount(inv, age, k), age_max)
+    if weight is None:
+        return _Cells(samples.iy[first], samples.ix[first], np.bincount(inv, minlength=k).astype(float),
+                      np.bincount(inv, samples.z, k), np.bincount(inv, age, k), age_max)
+    return _Cells(samples.iy[first], samples.ix[first], np.bincount(inv, weight, k),
+                  np.bincount(inv, weight * samples.z, k), np.bincount(inv, weight * age, k), age_max)
 
 
 def _plane(s0, sx, sy, sxx, syy, sxy, sz, szx, szy, ridge_l2: float):

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..grid import Grid
 from .estimate import (PAPER_D_IMP_M, PAPER_R_I, CellStats, Estimator, ImpactAreaEstimator, SampleView, Window,
-                       cell_index, half_width_cells, literal_kernel)
+                       age_weight, cell_index, half_width_cells, literal_kernel)
 
 #: Bits of a sample id below the vehicle number: id = vehicle * 2**ID_BITS + own sequence number.
 ID_BITS = 40
@@ -64,14 +64,20 @@ class ProbabilisticMap:
         literal impact area (d_imp = 90 m, r_I = 0.1) if omitted.
     bucket_cells:
         Edge of a spatial-index bucket in cells.
+    process_noise:
+        ``q``, (log10 units)^2 per s: each cell's log10 concentration is a random walk, so a
+        sample of age ``a`` counts with variance ``sigma2 + q a`` (issue 16, maps that forget;
+        :func:`~nbtrack.mapping.estimate.age_weight`). 0 (the default) is the paper's static map.
     """
 
     def __init__(self, grid: Grid, vehicle: int = 0, *, sigma2: float = 1e-4, floor: float = 1e-12,
-                 estimator: Estimator | None = None, bucket_cells: int = 32):
+                 estimator: Estimator | None = None, bucket_cells: int = 32, process_noise: float = 0.0):
         if not (math.isfinite(sigma2) and sigma2 > 0):
             raise InputError("sigma2", sigma2, "a finite noise variance > 0 (log10 units)^2")
         if not (math.isfinite(floor) and floor > 0):
             raise InputError("floor", floor, "a finite concentration > 0 kg m-3")
+        if not (math.isfinite(process_noise) and process_noise >= 0):
+            raise InputError("process_noise", process_noise, "a finite variance rate >= 0 (log10 units)^2 / s")
         if int(bucket_cells) != bucket_cells or bucket_cells < 1:
             raise InputError("bucket_cells", bucket_cells, "an integer >= 1")
         if not 0 <= int(vehicle) < 2 ** (62 - ID_BITS):
@@ -81,6 +87,8 @@ class ProbabilisticMap:
         self.sigma2 = float(sigma2)
         self.floor = float(floor)
         self.prior_mean = math.log10(floor)
+        self.process_noise = float(process_noise)
+        self._t_max = -math.inf  # newest sample time in the map, s: "now" for the age weights
         self.estimator = estimator if estimator is not None else ImpactAreaEstimator(
             literal_kernel(half_width_cells(PAPER_D_IMP_M, grid.dx), PAPER_R_I))
         self._bucket = int(bucket_cells)
@@ -202,7 +210,7 @@ class ProbabilisticMap:
     def copy(self) -> "ProbabilisticMap":
         """An independent map with the same samples and settings."""
         out = ProbabilisticMap(self.grid, self.vehicle, sigma2=self.sigma2, floor=self.floor,
-                               estimator=self.estimator, bucket_cells=self._bucket)
+                               estimator=self.estimator, bucket_cells=self._bucket, process_noise=self.process_noise)
         out.merge(self)
         out._own_seq = self._own_seq
         return out
@@ -216,6 +224,7 @@ class ProbabilisticMap:
             self._rows = grown
         lo, hi = self._n, self._n + k
         self._rows[lo:hi] = rows
+        self._t_max = max(self._t_max, float(rows["t"].max()))
         b = self._bucket
         key = self._rows[["t", "id"]]
         for row, s, cy, cx, v in zip(range(lo, hi), rows["id"].tolist(), rows["iy"].tolist(),
@@ -238,8 +247,15 @@ class ProbabilisticMap:
         r = self._rows[row]
         return float(r["t"]), float(r["x"]), float(r["y"])
 
-    def samples_in(self, window: Window) -> SampleView:
-        """The samples whose cell lies in ``window`` (which may extend beyond the grid), by id."""
+    @property
+    def now(self) -> float:
+        """The newest sample time the map holds, s (``-inf`` when empty): the age weights' "now"."""
+        return self._t_max
+
+    def samples_in(self, window: Window, t_now: float | None = None) -> SampleView:
+        """The samples whose cell lies in ``window`` (which may extend beyond the grid), by id.
+
+        With process noise each carries its age weight at ``t_now`` (s; default :attr:`now`)."""
         b = self._bucket
         rows: list[int] = []
         for by in range(window.iy0 // b, (window.iy1 - 1) // b + 1):
@@ -248,15 +264,20 @@ class ProbabilisticMap:
         r = np.asarray(rows, dtype=np.int64)
         iy, ix = self._rows["iy"][r], self._rows["ix"][r]
         keep = (iy >= window.iy0) & (iy < window.iy1) & (ix >= window.ix0) & (ix < window.ix1)
-        return self._view(r[keep])
+        return self._view(r[keep], t_now)
 
-    def stats(self, window: Window, estimator: Estimator | None = None) -> CellStats:
-        """Cell statistics (mean, variance of log10 c) over ``window`` from the samples that reach it."""
+    def stats(self, window: Window, estimator: Estimator | None = None, t_now: float | None = None) -> CellStats:
+        """Cell statistics (mean, variance of log10 c) over ``window`` from the samples that reach it,
+        as the map stands at ``t_now`` s (default :attr:`now`; matters only with process noise)."""
         est = estimator if estimator is not None else self.estimator
-        return est.estimate(self.samples_in(window.grown(est.reach)), window, self.sigma2, self.prior_mean)
+        return est.estimate(self.samples_in(window.grown(est.reach), t_now), window, self.sigma2, self.prior_mean)
 
-    def _view(self, rows: np.ndarray) -> SampleView:
-        """Columns of ``rows`` sorted by id."""
+    def _view(self, rows: np.ndarray, t_now: float | None = None) -> SampleView:
+        """Columns of ``rows`` sorted by id; with process noise, their age weights at ``t_now``."""
         picked = self._rows[rows]
         picked = picked[np.argsort(picked["id"], kind="stable")]
-        return SampleView(*(picked[name] for name in ROW_DTYPE.names))
+        weight = None
+        if self.process_noise > 0:
+            now = self._t_max if t_now is None else float(t_now)
+            weight = age_weight(now - picked["t"], self.sigma2, self.process_noise)
+        return SampleView(*(picked[name] for name in ROW_DTYPE.names), weight=weight)

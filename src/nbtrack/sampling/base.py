@@ -81,7 +81,7 @@ def impact_estimator(sampling: Sampling, dx: float) -> ImpactAreaEstimator:
 def new_map(sampling: Sampling, grid: Grid, vehicle: int = 0) -> ProbabilisticMap:
     """An empty map for ``vehicle`` on ``grid`` with ``sampling``'s noise, floor and estimator."""
     return ProbabilisticMap(grid, vehicle, sigma2=sampling.noise_variance, floor=sampling.floor,
-                            estimator=impact_estimator(sampling, grid.dx))
+                            estimator=impact_estimator(sampling, grid.dx), process_noise=sampling.process_noise)
 
 
 # --- the team ---------------------------------------------------------------------------------
