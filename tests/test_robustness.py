@@ -55,7 +55,8 @@ def same_metrics(a: dict, b: dict) -> None:
 
 
 def same_folders(x: Path, y: Path) -> None:
-    for name in ("samples.csv", "trajectories.csv", "faults.json", "config.toml"):
+    for name in ("samples.csv", "trajectories.csv", "faults.json", "config.toml", "metrics_over_time.csv",
+                 "f1_over_time.csv"):
         assert (x / name).read_bytes() == (y / name).read_bytes(), name
     same_metrics(json.loads((x / "metrics.json").read_text()), json.loads((y / "metrics.json").read_text()))
 
@@ -226,12 +227,13 @@ FAULTY = {"message_drop": 0.3, "outages": [{"start": 100, "end": 160}],
 def test_resume_is_identical_to_an_uninterrupted_run(tmp_path):
     """10 simulated minutes straight vs 5 + stop + resume 5, faults included."""
     fld = small_field()
-    scn = two(600, output={"progress": False, "checkpoint_minutes": 5}, faults=FAULTY)
+    scn = two(600, output={"progress": False, "checkpoint_minutes": 5, "metrics_interval": 120.0}, faults=FAULTY,
+              sampling={"process_noise": 1e-5})  # metrics over time and maps that forget resume too (issue 16)
     sim.run(scn, fld, out=tmp_path / "straight")
     part = sim.run(scn, fld, out=tmp_path / "split", steps=300)
     assert part.metrics["stopped_at_step"] == 300
     _, state = checkpoint.load(ckpt(tmp_path / "split"))
-    assert state["k"] == 300
+    assert state["k"] == 300 and len(state["record"]["over_time"]) == 4  # 120 s, 240 s x 2 levels
     res = sim.resume(tmp_path / "split", fld)
     assert res.metrics["steps"] == 600 and "stopped_at_step" not in res.metrics
     same_folders(tmp_path / "straight", tmp_path / "split")

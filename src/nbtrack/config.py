@@ -196,7 +196,12 @@ class Output(Section):
     snapshot_hours: tuple[Annotated[float, Field(ge=0)], ...] = Field(
         default=(1.5, 4.0), description="times of the Fig. 3(a)-(b) snapshots, h (the end is always drawn)"
     )
-    metrics_interval: float = Field(default=900.0, gt=0, description="time between metric evaluations, s")
+    metrics_interval: float = Field(default=900.0, gt=0, description="time between metric evaluations "
+                                    "(metrics_over_time.csv, f1_over_time.csv), s")
+    settle_hours: float = Field(default=1.5, ge=0, description="metrics.json's time-mean and worst figures "
+                                "are taken over t >= this, h")
+    coverage_window: float = Field(default=1800.0, gt=0, description="coverage over time counts the samples "
+                                   "of age <= this, s (recent coverage)")
     progress: bool = Field(default=True, description="show a progress bar")
     checkpoint_minutes: float | None = Field(
         default=None, gt=0, description="write a checkpoint every this many simulated minutes (None: never)")

@@ -9,6 +9,9 @@ All functions are pure: arrays in, numbers out. Fields are log10 concentration o
   (mean, p95, Hausdorff, m) and coverage of the true contour by samples.
 - :func:`on_level_share` -- share of samples within 10^0.25 of their level.
 - :func:`team_geometry` -- connectivity and pair-distance figures of a trajectory.
+- :func:`reconstruct_at`, :func:`scores_at` -- the map as it stands at time t (samples forgotten
+  under the process noise) and its scores against the truth at t (issue 16,
+  ``metrics_over_time.csv``); a level with no true region at t is ``region = "absent"``.
 """
 
 from __future__ import annotations
@@ -17,12 +20,14 @@ from dataclasses import asdict, dataclass
 
 import contourpy
 import numpy as np
+from scipy import ndimage
 from scipy.interpolate import LinearNDInterpolator
 from scipy.spatial import QhullError, cKDTree
 
 from . import plant
 from .grid import Grid
 from .levels import ON_LEVEL_DECADES
+from .mapping.estimate import age_weight, memory_s
 from .mapping.sharing import comm_components
 
 #: A contour point counts as covered when a sample lies within this distance, m.
@@ -30,7 +35,7 @@ COVERAGE_RADIUS_M = 50.0
 
 
 # --- reconstruction (SPEC decision 11) ----------------------------------------------
-def reconstruct(x, y, log10_value, grid: Grid, floor_log10: float) -> np.ndarray:
+def reconstruct(x, y, log10_value, grid: Grid, floor_log10: float, weights=None) -> np.ndarray:
     """Interpolate samples linearly over their Delaunay triangulation on ``grid``.
 
     Parameters
@@ -44,6 +49,10 @@ def reconstruct(x, y, log10_value, grid: Grid, floor_log10: float) -> np.ndarray
     floor_log10:
         Value outside the samples' convex hull (log10 of the concentration floor).
 
+    weights:
+        Optional weight per sample (:func:`~nbtrack.mapping.estimate.age_weight`): repeated
+        samples of one position are averaged with them (``None``: equally).
+
     Fewer than three distinct, non-collinear samples give the floor everywhere (no hull).
     Repeated samples of one position are averaged first, so the triangulation is proper.
     """
@@ -56,7 +65,11 @@ def reconstruct(x, y, log10_value, grid: Grid, floor_log10: float) -> np.ndarray
     pts, inverse = np.unique(np.column_stack([x, y]), axis=0, return_inverse=True)
     if len(pts) < 3:
         return out
-    mean_v = np.bincount(inverse.ravel(), weights=v) / np.bincount(inverse.ravel())
+    if weights is None:
+        mean_v = np.bincount(inverse.ravel(), weights=v) / np.bincount(inverse.ravel())
+    else:
+        w = np.asarray(weights, dtype=float)
+        mean_v = np.bincount(inverse.ravel(), weights=w * v) / np.bincount(inverse.ravel(), weights=w)
     try:
         interp = LinearNDInterpolator(pts, mean_v, fill_value=float(floor_log10))
     except QhullError:  # all samples on one line: no area to interpolate over
@@ -196,6 +209,109 @@ def level_scores(
         coverage=coverage(true_line, np.asarray(sample_xy, dtype=float).reshape(-1, 2)),
         on_level_share=on_level_share(assigned_true_log10, level),
     )
+
+
+# --- the map and the truth at time t (issue 16) ---------------------------------------
+#: Columns of ``metrics_over_time.csv``: the issue's eight, then ``region`` ("present" where the
+#: true field reaches the level at t, "absent" where it does not: scores NaN, not F1 = 0),
+#: ``true_patches`` (connected true regions: a split contour), ``true_area_m2`` and
+#: ``est_area_m2`` (how the reconstructed area follows the truth, e.g. down after a release stops).
+TIME_COLUMNS = ("time_s", "level_kg_m3", "f1", "iou", "contour_mean_m", "contour_p95_m", "coverage",
+                "sample_age_median_s", "region", "true_patches", "true_area_m2", "est_area_m2")
+
+
+def alive_samples(t_s: float, sample_t, sigma2: float, process_noise: float) -> np.ndarray:
+    """Mask of the samples the map still counts at ``t_s``: taken at or before ``t_s`` and younger
+    than :func:`~nbtrack.mapping.estimate.memory_s` (all of them with ``process_noise = 0``)."""
+    st = np.asarray(sample_t, dtype=float)
+    return (st <= t_s + 1e-9) & (t_s - st <= memory_s(sigma2, process_noise))
+
+
+def reconstruct_at(t_s: float, sample_t, x, y, log10_value, grid: Grid, floor_log10: float, sigma2: float,
+                   process_noise: float) -> np.ndarray:
+    """:func:`reconstruct` of the map as it stands at ``t_s`` s: the samples :func:`alive_samples`
+    keeps, repeated ones averaged with their age weights (``process_noise = 0``: every sample
+    taken so far, equally weighted, exactly SPEC decision 11)."""
+    keep = alive_samples(t_s, sample_t, sigma2, process_noise)
+    w = None
+    if process_noise > 0:
+        w = age_weight(t_s - np.asarray(sample_t, dtype=float)[keep], sigma2, process_noise)
+    return reconstruct(np.asarray(x)[keep], np.asarray(y)[keep], np.asarray(log10_value)[keep], grid,
+                       floor_log10, w)
+
+
+def scores_at(estimate_log10: np.ndarray, truth_log10: np.ndarray, grid: Grid, level: float, sample_xy,
+              sample_age_s, coverage_window_s: float, truth_line: np.ndarray | None = None) -> dict:
+    """One row of ``metrics_over_time.csv`` (:data:`TIME_COLUMNS` but ``time_s``) for one level.
+
+    Parameters
+    ----------
+    estimate_log10, truth_log10:
+        The reconstruction at t and the true field at t (log10 kg/m^3 on ``grid``).
+    sample_xy, sample_age_s:
+        The samples the reconstruction used, (k, 2) m, and their ages at t, s.
+    coverage_window_s:
+        ``coverage`` counts samples of age <= this only (recent coverage), s.
+    truth_line:
+        The true contour's points (:func:`contour_points` at ``dx / 2``), if already computed.
+
+    Where the truth has no region at the level (``region = "absent"``) F1, IoU, the contour
+    distances and the coverage are NaN; ``est_area_m2 > 0`` then says the map still shows one.
+    ``sample_age_median_s`` is the median age of the samples within :data:`COVERAGE_RADIUS_M` of
+    the reconstructed contour (those that place it; NaN when there is none).
+    """
+    ll = float(np.log10(level))
+    est_in, true_in = estimate_log10 >= ll, truth_log10 >= ll
+    cell = grid.dx**2
+    xy = np.asarray(sample_xy, dtype=float).reshape(-1, 2)
+    age = np.asarray(sample_age_s, dtype=float)
+    spacing = grid.dx / 2
+    est_line = contour_points(estimate_log10, grid, ll, spacing) if est_in.any() else np.empty((0, 2))
+    row = {"level_kg_m3": float(level), "region": "present" if true_in.any() else "absent",
+           "true_patches": int(ndimage.label(true_in)[1]) if true_in.any() else 0,
+           "true_area_m2": float(np.count_nonzero(true_in) * cell), "est_area_m2": float(np.count_nonzero(est_in) * cell),
+           "sample_age_median_s": _placing_age(est_line, xy, age)}
+    if not true_in.any():
+        return {**row, "f1": float("nan"), "iou": float("nan"), "contour_mean_m": float("nan"),
+                "contour_p95_m": float("nan"), "coverage": float("nan")}
+    f1, iou = set_scores(est_in, true_in)
+    if truth_line is None:
+        truth_line = contour_points(truth_log10, grid, ll, spacing)
+    mean, p95, _ = contour_distances(truth_line, est_line)
+    recent = xy[age <= coverage_window_s]
+    return {**row, "f1": f1, "iou": iou, "contour_mean_m": mean, "contour_p95_m": p95,
+            "coverage": coverage(truth_line, recent)}
+
+
+def _placing_age(est_line: np.ndarray, xy: np.ndarray, age: np.ndarray) -> float:
+    """Median age (s) of the samples within :data:`COVERAGE_RADIUS_M` of a contour (NaN if none)."""
+    if len(est_line) == 0 or len(xy) == 0:
+        return float("nan")
+    d = cKDTree(est_line).query(xy, distance_upper_bound=COVERAGE_RADIUS_M)[0]
+    near = d <= COVERAGE_RADIUS_M
+    return float(np.median(age[near])) if near.any() else float("nan")
+
+
+def settled_summary(rows: list[dict], settle_s: float) -> dict:
+    """Per level: time-mean and worst of F1, IoU, contour mean/p95 distance and coverage over the
+    rows with ``time_s >= settle_s`` where the level is present, the median lag, and the share
+    of those times at which the level was absent (keys ``f1_time_mean``, ``f1_worst``, ...)."""
+    out = {}
+    late = [r for r in rows if r["time_s"] >= settle_s - 1e-9]
+    for lv in sorted({r["level_kg_m3"] for r in rows}):
+        mine = [r for r in late if r["level_kg_m3"] == lv]
+        here = [r for r in mine if r["region"] == "present"]
+        d = {"settled_times": len(mine),
+             "absent_share": float(len(mine) - len(here)) / len(mine) if mine else float("nan")}
+        for key, worst in (("f1", min), ("iou", min), ("contour_mean_m", max), ("contour_p95_m", max),
+                           ("coverage", min)):
+            vals = np.array([r[key] for r in here], dtype=float)
+            d[f"{key}_time_mean"] = float(vals.mean()) if vals.size else float("nan")
+            d[f"{key}_worst"] = float(worst(vals)) if vals.size else float("nan")
+        ages = np.array([r["sample_age_median_s"] for r in mine], dtype=float)
+        d["sample_age_median_s_time_median"] = float(np.nanmedian(ages)) if np.isfinite(ages).any() else float("nan")
+        out[lv] = d
+    return out
 
 
 # --- team geometry --------------------------------------------------------------------

@@ -43,6 +43,7 @@ from ..scenario import Scenario, from_toml, paper_scenario
 from . import checkpoint, faults, folder
 from .recorder import Recorder, write_faults
 from .results import Result, evaluate, write_folder
+from .timeline import Timeline
 from .vehicle import MPCPilot, TeamStep, Vehicle, generators, team_step
 
 
@@ -136,6 +137,7 @@ class Mission:
         self.exchange = Exchange([v.map for v in self.vehicles])
         self.pilot = MPCPilot(DistributedMPC(mpc_params(scn, fld)), self.dt, n)
         self.record = Recorder(n, scn.steps)
+        self.timeline = Timeline(scn, fld)
         self.k = 0
         self.wall_s = 0.0  # wall time spent stepping, s (summed over resumed segments)
         self._field_sha256: str | None = None
@@ -187,6 +189,8 @@ class Mission:
         self._record(k, team_step(self.vehicles, self.field, self.t, self.pilot, self._share))
         self.k += 1
         rec.done = self.k
+        if self.timeline.due(k * self.dt):  # every output.metrics_interval: the map and the truth at t
+            rec.over_time.extend(self.timeline.rows(rec, k * self.dt))
 
     def _lose_vehicles(self) -> None:
         """Take out the vehicles whose loss time has come (see :mod:`nbtrack.sim.faults`)."""
@@ -420,12 +424,12 @@ def _time_limit_warnings(rec, scn: Scenario) -> list[str]:
 def _evaluate(mission: Mission, out: Path | None) -> Result:
     """Metrics of the mission so far; writes the results folder (and ``faults.json``) into ``out``."""
     scn, fld, rec = mission.scenario, mission.field, mission.record
-    values, final = evaluate(rec, fld, scn, mission.wall_s)
+    values, final, over_time = evaluate(rec, fld, scn, mission.wall_s, mission.timeline)
     values["warnings"] = mission.warnings + _safety_warnings(rec, scn, mission.dt) + _time_limit_warnings(rec, scn)
     values["faults"] = {"vehicles_lost": int((~mission.alive).sum()), **rec.comm}
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)
-    result = Result(scn, fld, rec, values, reconstruction_log10=final)
+    result = Result(scn, fld, rec, values, reconstruction_log10=final, over_time=over_time)
     if out is not None:
         result.out = write_folder(out, result)
         write_faults(out / "faults.json", rec)

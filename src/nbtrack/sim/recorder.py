@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..grid import Grid
+from ..metrics import TIME_COLUMNS
 from ..plume.io import cf_dataset
 
 TRAJECTORY_COLUMNS = ("time_s", "vehicle", "x_m", "y_m", "vx_m_s", "vy_m_s", "ax_m_s2", "ay_m_s2",
@@ -64,6 +65,7 @@ class Recorder:
     samples: list = field(default_factory=list)  # rows of SAMPLE_COLUMNS
     events: list = field(default_factory=list)
     comm: dict = field(default_factory=lambda: {"links_dropped": 0, "links_in_outage": 0})
+    over_time: list = field(default_factory=list)  # rows of metrics.TIME_COLUMNS (sim.timeline)
     done: int = 0
 
     def __post_init__(self) -> None:
@@ -109,7 +111,8 @@ class Recorder:
                "events": list(self.events), "comm": dict(self.comm),
                "trajectory": self.trajectory[:k].copy(),
                "solve_seconds": np.asarray(self.solve_seconds, dtype=float),
-               "samples": np.asarray(self.samples, dtype=float).reshape(-1, len(SAMPLE_COLUMNS))}
+               "samples": np.asarray(self.samples, dtype=float).reshape(-1, len(SAMPLE_COLUMNS)),
+               "over_time": _rows_to_array(self.over_time)}
         out.update({name: getattr(self, name)[:k].copy() for name in STEP_ARRAYS})
         return out
 
@@ -127,6 +130,35 @@ class Recorder:
         self.done, self.fallbacks, self.time_limit_hits = k, int(d["fallbacks"]), int(d["time_limit_hits"])
         self.fallback_log, self.events = list(d["fallback_log"]), list(d["events"])
         self.comm = {key: int(v) for key, v in d["comm"].items()}
+        self.over_time = _rows_from_array(d["over_time"]) if "over_time" in d else []
+
+
+def _rows_to_array(rows: list[dict]) -> np.ndarray:
+    """Rows of :data:`~nbtrack.metrics.TIME_COLUMNS` as a float array (``region``: 1 present, 0 absent)."""
+    coded = [[(r[c] == "present") if c == "region" else r[c] for c in TIME_COLUMNS] for r in rows]
+    return np.asarray(coded, dtype=float).reshape(-1, len(TIME_COLUMNS))
+
+
+def _rows_from_array(a: np.ndarray) -> list[dict]:
+    """Inverse of :func:`_rows_to_array`."""
+    out = []
+    for r in np.asarray(a, dtype=float).reshape(-1, len(TIME_COLUMNS)):
+        d = dict(zip(TIME_COLUMNS, map(float, r)))
+        d["region"] = "present" if d["region"] else "absent"
+        d["true_patches"] = int(d["true_patches"])
+        out.append(d)
+    return out
+
+
+def write_metrics_over_time(path: Path, rows: list[dict]) -> None:
+    """``metrics_over_time.csv``: one row per evaluation time and level (:data:`~nbtrack.metrics.TIME_COLUMNS`)."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(TIME_COLUMNS)
+        for r in rows:
+            w.writerow([f"{r['time_s']:g}", f"{r['level_kg_m3']:g}"]
+                       + [f"{r[c]:.6g}" for c in TIME_COLUMNS[2:8]]
+                       + [r["region"], int(r["true_patches"]), f"{r['true_area_m2']:.6g}", f"{r['est_area_m2']:.6g}"])
 
 
 def write_trajectories(path: Path, rec: Recorder, dt: float, georef=None) -> None:

@@ -13,6 +13,7 @@ from ..plume.contours import write_contours
 from ..scenario import Scenario, dumps
 from . import recorder as rec_io
 from .recorder import Recorder
+from .timeline import Timeline, truth_at
 
 
 @dataclass
@@ -25,41 +26,43 @@ class Result:
     metrics: dict
     out: Path | None = None
     reconstruction_log10: np.ndarray | None = field(default=None, repr=False)
+    #: Rows of ``metrics_over_time.csv`` (:data:`nbtrack.metrics.TIME_COLUMNS`), the end included.
+    over_time: list = field(default_factory=list, repr=False)
 
     @property
     def levels(self) -> list[dict]:
         return self.metrics["levels"]
 
 
-def _samples_until(rec: Recorder, t: float) -> np.ndarray:
-    """Samples (k, 3): x, y, measured log10, of all samples taken at or before ``t`` s."""
-    if not rec.samples:
-        return np.empty((0, 3))
-    a = np.array([(r[0], r[2], r[3], r[4]) for r in rec.samples], dtype=float)
-    a = a[a[:, 0] <= t + 1e-9]
-    return np.column_stack([a[:, 1], a[:, 2], np.log10(a[:, 3])])
+def reconstruction_at(rec: Recorder, fld: Field, t: float, scn: Scenario) -> np.ndarray:
+    """The team's reconstruction (SPEC decision 11) of the map as it stands at ``t`` s (all samples
+    taken up to ``t``; with process noise, those not yet forgotten, age-weighted)."""
+    tl = Timeline(scn, fld)
+    return tl.reconstruction(tl.samples(rec), t, fld.grid)
 
 
-def reconstruction_at(rec: Recorder, fld: Field, t: float, floor: float) -> np.ndarray:
-    """The team's reconstruction (SPEC decision 11) from the samples taken up to ``t`` s."""
-    s = _samples_until(rec, t)
-    return metrics.reconstruct(s[:, 0], s[:, 1], s[:, 2], fld.grid, np.log10(floor))
-
-
-def evaluate(rec: Recorder, fld: Field, scn: Scenario, wall_s: float) -> tuple[dict, np.ndarray]:
-    """All figures of SPEC "How we measure" for a record; returns (metrics, final reconstruction)."""
+def evaluate(rec: Recorder, fld: Field, scn: Scenario, wall_s: float,
+             timeline: Timeline | None = None) -> tuple[dict, np.ndarray, list]:
+    """All figures of SPEC "How we measure" for a record; returns (metrics, final reconstruction,
+    rows over time). The final scores compare the map at the end with the truth at the end; per
+    level, the time-mean and worst figures over ``t >= output.settle_hours`` come from the rows
+    over time (``timeline``'s, the end's row added)."""
     floor = scn.sampling.floor
     dt = scn.control.sample_time
     t_end = rec.done * dt
-    truth = fld.log10(floor)
-    final = reconstruction_at(rec, fld, t_end, floor)
+    tl = timeline if timeline is not None else Timeline(scn, fld)
+    truth = truth_at(scn, fld, t_end).log10(floor)
+    final = tl.reconstruction(tl.samples(rec), t_end, fld.grid)
+    over_time = list(rec.over_time) + (tl.rows(rec, t_end, final) if rec.done else [])
+    settled = metrics.settled_summary(over_time, scn.output.settle_hours * 3600)
     xy = np.column_stack([rec.sample_array("x_m"), rec.sample_array("y_m")]) if rec.samples else np.empty((0, 2))
     true_at = np.log10(np.maximum(rec.sample_array("true_kg_m3"), floor)) if rec.samples else np.empty(0)
     level_col = rec.sample_array("level_kg_m3") if rec.samples else np.empty(0)
     levels = []
     for lv in scn.levels:
         mine = np.isclose(level_col, lv, rtol=1e-9)
-        levels.append(metrics.level_scores(final, truth, fld.grid, lv, xy, true_at[mine]).as_dict())
+        levels.append({**metrics.level_scores(final, truth, fld.grid, lv, xy, true_at[mine]).as_dict(),
+                       **settled.get(float(lv), {})})
     done = slice(0, rec.done)
     solves = rec.solve_seconds
     out = {
@@ -79,22 +82,14 @@ def evaluate(rec: Recorder, fld: Field, scn: Scenario, wall_s: float) -> tuple[d
         "realtime_factor": float(t_end / wall_s) if wall_s > 0 else float("inf"),
         "seed": int(scn.seed),
     }
-    return out, final
+    return out, final, over_time
 
 
-def f1_timeseries(rec: Recorder, fld: Field, scn: Scenario) -> tuple[np.ndarray, dict]:
-    """F1 per level every ``output.metrics_interval`` s (and at the end)."""
-    floor = scn.sampling.floor
-    t_end = rec.done * scn.control.sample_time
-    times = np.arange(scn.output.metrics_interval, t_end, scn.output.metrics_interval)
-    times = np.append(times, t_end)
-    truth = fld.log10(floor)
-    f1 = {lv: [] for lv in scn.levels}
-    for t in times:
-        r = reconstruction_at(rec, fld, t, floor)
-        for lv in scn.levels:
-            ll = np.log10(lv)
-            f1[lv].append(metrics.set_scores(r >= ll, truth >= ll)[0])
+def f1_timeseries(over_time: list, levels) -> tuple[np.ndarray, dict]:
+    """F1 per level every ``output.metrics_interval`` s (and at the end), from the rows over time
+    (NaN where the level is absent)."""
+    times = np.array(sorted({r["time_s"] for r in over_time}), dtype=float)
+    f1 = {lv: [r["f1"] for r in over_time if r["level_kg_m3"] == float(lv)] for lv in levels}
     return times, f1
 
 
@@ -110,13 +105,15 @@ def write_folder(out: Path, result: Result) -> Path:
     rec_io.write_metrics(out / "metrics.json", result.metrics)
     rec_io.write_samples(out / "samples.csv", rec, fld.georef)
     rec_io.write_trajectories(out / "trajectories.csv", rec, dt, fld.georef)
-    truth = fld.log10(floor)
+    t_end = rec.done * dt
+    truth = truth_at(scn, fld, t_end).log10(floor)
     final = result.reconstruction_log10
     rec_io.write_reconstruction(out / "reconstruction.nc", fld.grid, final, truth, floor, fld.georef)
     write_contours(out / "contours.geojson", final, fld.grid, scn.levels, georef=fld.georef,
                    properties={"source": "reconstruction", "sim_s": rec.done * dt})
-    times, f1 = f1_timeseries(rec, fld, scn)
+    times, f1 = f1_timeseries(result.over_time, scn.levels)
     write_f1_over_time(out / "f1_over_time.csv", times, f1)
+    rec_io.write_metrics_over_time(out / "metrics_over_time.csv", result.over_time)
     _figures(figs, result, truth, final, times, f1)
     return out
 
@@ -149,8 +146,9 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, t
         k = int(round(t / dt))
         tracks = [rec.trajectory[:k, v, :2] for v in range(rec.n_vehicles)]
         samples = [xy[(vehicle_col == v) & (time_col <= t)] for v in range(rec.n_vehicles)]
-        field_t = final if t == t_end else reconstruction_at(rec, fld, t, scn.sampling.floor)
-        plots.snapshot(figs / f"fig3{letter}_{t / 3600:.1f}h.png", fld.grid, truth, field_t, floor_l, scn.levels,
+        field_t = final if t == t_end else reconstruction_at(rec, fld, t, scn)
+        truth_t = truth if t == t_end else truth_at(scn, fld, t).log10(scn.sampling.floor)
+        plots.snapshot(figs / f"fig3{letter}_{t / 3600:.1f}h.png", fld.grid, truth_t, field_t, floor_l, scn.levels,
                        tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)")
     plots.comparison(figs / "fig3d_reconstruction.png", fld.grid, truth, final, floor_l, scn.levels)
     steps = np.arange(rec.done) * dt

@@ -1,0 +1,97 @@
+"""Metrics in time (issue 16): the map as it stands at t against the truth at t.
+
+Every ``output.metrics_interval`` s of mission time the run reconstructs the team's map as it
+is at ``t`` (:func:`nbtrack.metrics.reconstruct_at`: the samples taken so far that the process
+noise has not yet made useless, age-weighted; with ``sampling.process_noise = 0`` every sample
+taken so far, i.e. the static reconstruction of SPEC decision 11), takes the true field at ``t``
+(a dynamic field's :meth:`frame` at field time ``start + t``; a static field is its own frame) and
+records per level one row of :data:`nbtrack.metrics.TIME_COLUMNS`. One reconstruction serves
+every level; a static field's true contours are computed once.
+
+The rows live in the :class:`~nbtrack.sim.recorder.Recorder` (``over_time``), so checkpoints carry
+them and a resumed run writes the same ``metrics_over_time.csv``. The row at the end of the run
+is computed from the final reconstruction when the results are evaluated.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import metrics
+from ..grid import Grid
+from ..plume import Field
+from ..scenario import Scenario
+from .recorder import Recorder
+
+
+def field_time(scn: Scenario, fld, t_s: float) -> float:
+    """Field time (s) of mission time ``t_s``: ``plume_options.start_time + t`` (default start: the
+    field's first frame; 0 for a static field)."""
+    start = getattr(scn.plume_options, "start_time", None)
+    if start is None:
+        span = getattr(fld, "span", None)
+        start = span[0] if span else 0.0
+    return float(start) + float(t_s)
+
+
+def truth_at(scn: Scenario, fld, t_s: float) -> Field:
+    """The whole-grid true field at mission time ``t_s`` (the field itself when it is static)."""
+    if not getattr(fld, "is_dynamic", False):
+        return fld
+    return fld.frame(field_time(scn, fld, t_s))
+
+
+class Timeline:
+    """Computes the rows of ``metrics_over_time.csv`` for a mission of ``scn`` in ``fld``."""
+
+    def __init__(self, scn: Scenario, fld):
+        self.scenario, self.field = scn, fld
+        self.interval = float(scn.output.metrics_interval)
+        self._truth: tuple[object, np.ndarray, dict] | None = None  # (frame, log10 field, level -> contour)
+
+    def due(self, t_s: float) -> bool:
+        """True when ``t_s`` (> 0) is a multiple of ``output.metrics_interval``."""
+        n = t_s / self.interval
+        return t_s > 0 and abs(n - round(n)) < 1e-9
+
+    def samples(self, rec: Recorder) -> dict[str, np.ndarray]:
+        """The recorded samples as columns ``t, x, y, z`` (s, m, m, measured log10 kg/m^3)."""
+        if not rec.samples:
+            return {k: np.empty(0) for k in "txyz"}
+        a = np.asarray([r[:5] for r in rec.samples], dtype=float)
+        return {"t": a[:, 0], "x": a[:, 2], "y": a[:, 3], "z": np.log10(a[:, 4])}
+
+    def reconstruction(self, s: dict[str, np.ndarray], t_s: float, grid: Grid) -> np.ndarray:
+        """The team's map at ``t_s`` as a field (log10 kg/m^3), :func:`nbtrack.metrics.reconstruct_at`."""
+        sp = self.scenario.sampling
+        return metrics.reconstruct_at(t_s, s["t"], s["x"], s["y"], s["z"], grid, sp.floor_log10,
+                                      sp.noise_variance, sp.process_noise)
+
+    def rows(self, rec: Recorder, t_s: float, estimate_log10: np.ndarray | None = None) -> list[dict]:
+        """One row per level at mission time ``t_s`` (``estimate_log10``: the reconstruction at
+        ``t_s`` if already made)."""
+        scn, grid = self.scenario, self.field.grid
+        sp = scn.sampling
+        s = self.samples(rec)
+        if estimate_log10 is None:
+            estimate_log10 = self.reconstruction(s, t_s, grid)
+        used = metrics.alive_samples(t_s, s["t"], sp.noise_variance, sp.process_noise)
+        xy = np.column_stack([s["x"][used], s["y"][used]])
+        age = t_s - s["t"][used]
+        truth, lines = self._truth_at(t_s)
+        window = scn.output.coverage_window
+        return [{"time_s": float(t_s), **metrics.scores_at(estimate_log10, truth, grid, lv, xy, age, window,
+                                                           lines.get(lv))} for lv in scn.levels]
+
+    def _truth_at(self, t_s: float) -> tuple[np.ndarray, dict]:
+        """The true log10 field at ``t_s`` and its contour per level (kept for the last frame)."""
+        frame = truth_at(self.scenario, self.field, t_s)
+        if self._truth is None or self._truth[0] is not frame:
+            floor = self.scenario.sampling.floor
+            truth = frame.log10(floor)
+            lines = {lv: metrics.contour_points(truth, frame.grid, math.log10(lv), frame.grid.dx / 2)
+                     for lv in self.scenario.levels}
+            self._truth = (frame, truth, lines)
+        return self._truth[1], self._truth[2]
