@@ -26,21 +26,16 @@ from ..scenario import Scenario
 from .recorder import Recorder
 
 
-def field_time(scn: Scenario, fld, t_s: float) -> float:
-    """Field time (s) of mission time ``t_s``: ``plume_options.start_time + t`` (default start: the
-    field's first frame; 0 for a static field)."""
-    start = getattr(scn.plume_options, "start_time", None)
-    if start is None:
-        span = getattr(fld, "span", None)
-        start = span[0] if span else 0.0
-    return float(start) + float(t_s)
+def field_time(scn: Scenario, t_s: float) -> float:
+    """Field time (s) of mission time ``t_s``: ``plume_options.field_start + t`` (issue 16A's clock)."""
+    return float(scn.plume_options.field_start) + float(t_s)
 
 
 def truth_at(scn: Scenario, fld, t_s: float) -> Field:
     """The whole-grid true field at mission time ``t_s`` (the field itself when it is static)."""
     if not getattr(fld, "is_dynamic", False):
         return fld
-    return fld.frame(field_time(scn, fld, t_s))
+    return fld.frame(field_time(scn, t_s))
 
 
 class Timeline:
