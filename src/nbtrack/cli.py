@@ -292,20 +292,29 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
 
 
 def _add_animate(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("animate", help="animate a finished run's results folder (GIF)")
+    p = sub.add_parser("animate", help="animate a finished run's results folder: the truth at t beside the "
+                       "map at t (mp4 with ffmpeg, else GIF)")
     p.add_argument("folder", type=Path, help="results folder written by nbtrack run")
-    p.add_argument("--out", type=Path, help="GIF to write (default: FOLDER/animation.gif)")
+    p.add_argument("--out", type=Path, help="file to write (default: FOLDER/animation.mp4, or .gif without ffmpeg)")
     p.add_argument("--frames", type=int, default=60, help="number of frames (default 60)")
     p.set_defaults(func=_cmd_animate)
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
     from .errors import InputError
+    from .scenario import load
+    from .sim.loop import load_field
     from .sim.results import animate_folder
 
     if args.frames < 2:
         raise InputError("--frames", args.frames, "an integer >= 2")
-    print(f"animation: {animate_folder(args.folder, args.out, args.frames)}")
+    field = None
+    config = args.folder / "config.toml"
+    if config.is_file():  # a dynamic field is drawn as it moves (the puff model, or its file if still there)
+        scn = load(config)
+        if scn.plume == "puff" or (scn.plume != "default" and Path(scn.plume).is_file()):
+            field = load_field(scn)
+    print(f"animation: {animate_folder(args.folder, args.out, args.frames, field)}")
     return 0
 
 

@@ -120,51 +120,114 @@ def timeseries(path: Path, times_s, f1_by_level: dict, step_times_s, min_pair_m,
     return path
 
 
+def movie_writer(path: Path, fps: int):
+    """``(path, writer)``: an mp4 through ffmpeg when it is installed and ``path`` ends in .mp4, else
+    a GIF through Pillow (``path`` with the suffix .gif)."""
+    from matplotlib.animation import FFMpegWriter, PillowWriter, writers
+
+    path = Path(path)
+    if path.suffix.lower() == ".mp4" and writers.is_available("ffmpeg"):
+        return path, FFMpegWriter(fps=fps)
+    return path.with_suffix(".gif"), PillowWriter(fps=fps)
+
+
 def animate(path: Path, grid: Grid, true_log10, floor_log10, levels, traj_time_s, traj_xy, traj_target,
-            sample_time_s, sample_vehicle, sample_xy, sample_log10, frames: int = 60, fps: int = 10) -> Path:
-    """A GIF of a run: vehicles, their sampling points and the growing reconstruction over the true contours.
+            sample_time_s, sample_vehicle, sample_xy, sample_log10, frames: int = 60, fps: int = 10,
+            truth_of=None, sigma2: float = 1e-4, process_noise: float = 0.0) -> Path:
+    """An animation of a run: the true field at t (left) beside the map as it stands at t (right),
+    the vehicles, their targets and sampling points; the true contours at t dashed on both.
 
     ``traj_time_s`` (steps,), ``traj_xy`` and ``traj_target`` (steps, n, 2) in m; the samples as
-    columns (time s, vehicle, (k, 2) positions m, measured log10 kg/m^3). The reconstruction of
-    each frame is computed on a grid coarsened to at most 250 x 250 cells.
+    columns (time s, vehicle, (k, 2) positions m, measured log10 kg/m^3). ``truth_of(t)`` gives
+    the true log10 field at mission time ``t`` on ``grid`` (a dynamic field); without it
+    ``true_log10`` is the truth throughout. The map at t is :func:`~nbtrack.metrics.reconstruct_at`
+    with the run's noise ``sigma2`` and ``process_noise``. Both are drawn on a grid coarsened to at
+    most 250 x 250 cells. Writes an mp4 where ffmpeg is installed and ``path`` ends in .mp4, else a
+    GIF (:func:`movie_writer`); returns the file written.
     """
-    from matplotlib.animation import PillowWriter
+    from ..metrics import reconstruct_at
 
     step = max(1, int(np.ceil(max(grid.nx, grid.ny) / 250)))
     coarse = Grid(grid.x0, grid.y0, grid.dx * step, grid.nx // step, grid.ny // step)
+    def coarsen(a):
+        return np.asarray(a)[::step, ::step][: coarse.ny, : coarse.nx]
+
+    static_truth = coarsen(true_log10)
     n = traj_xy.shape[1]
-    fig, ax = plt.subplots(figsize=(6.4, 5.6), constrained_layout=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.4), constrained_layout=True)
     lv = np.log10(np.asarray(levels, dtype=float))
-    blank = np.full(coarse.shape, floor_log10)
-    im = ax.imshow(np.ma.masked_less_equal(blank, floor_log10), origin="lower", cmap="YlOrRd",
-                   extent=[_km(e) for e in coarse.extent], vmin=float(lv.min() - 2), vmax=float(lv.max() + 1))
-    draw_true_contours(ax, grid, true_log10, levels)
+    ext = [_km(e) for e in coarse.extent]
+    blank = np.ma.masked_less_equal(np.full(coarse.shape, floor_log10), floor_log10)
+    images, contours = [], [None, None]
+    for ax, title in zip(axes, ("true field at t", "map at t (reconstruction)")):
+        images.append(ax.imshow(blank, origin="lower", cmap="YlOrRd", extent=ext, vmin=float(lv.min() - 2),
+                                vmax=float(lv.max() + 1)))
+        ax.set_xlim(_km(grid.xmin), _km(grid.xmax))
+        ax.set_ylim(_km(grid.ymin), _km(grid.ymax))
+        ax.set_xlabel("x [km]")
+        ax.set_ylabel("y [km]")
+        ax.set_title(title, fontsize=9)
+    ax = axes[1]
     dots = [ax.plot([], [], "o", ms=1.5, color=colour_of(v), alpha=0.6)[0] for v in range(n)]
-    uavs = [ax.plot([], [], "^", ms=7, color=colour_of(v), mec="k", label=f"UAV {v + 1}")[0] for v in range(n)]
+    uavs = [a.plot([], [], "^", ms=7, color=colour_of(v), mec="k", label=f"UAV {v + 1}")[0]
+            for a in axes for v in range(n)]
     goals = [ax.plot([], [], "x", ms=6, color=colour_of(v))[0] for v in range(n)]
-    ax.set_xlim(_km(grid.xmin), _km(grid.xmax))
-    ax.set_ylim(_km(grid.ymin), _km(grid.ymax))
-    ax.set_xlabel("x [km]")
-    ax.set_ylabel("y [km]")
-    ax.legend(loc="upper left", fontsize=7)
-    _colourbar(fig, ax, im)
-    title = ax.set_title("")
+    axes[0].legend(loc="upper left", fontsize=7)
+    _colourbar(fig, axes, images[0])
+    title = fig.suptitle("")
     ks = np.unique(np.linspace(0, len(traj_time_s) - 1, frames).astype(int))
-    writer = PillowWriter(fps=fps)
+    path, writer = movie_writer(path, fps)
     fig.canvas.draw()  # lay the figure out once, so the frames keep their labels inside
     fig.set_layout_engine("none")
     with writer.saving(fig, str(path), dpi=80):
         for k in ks:
             t = traj_time_s[k]
             seen = sample_time_s <= t
-            rec = reconstruct(sample_xy[seen, 0], sample_xy[seen, 1], sample_log10[seen], coarse, floor_log10)
-            im.set_data(np.ma.masked_less_equal(rec, floor_log10))
+            truth = coarsen(truth_of(t)) if truth_of is not None else static_truth
+            rec = reconstruct_at(t, sample_time_s, sample_xy[:, 0], sample_xy[:, 1], sample_log10, coarse,
+                                 floor_log10, sigma2, process_noise)
+            for i, (im, shown) in enumerate(zip(images, (truth, rec))):
+                im.set_data(np.ma.masked_less_equal(shown, floor_log10))
+                if contours[i] is not None:
+                    contours[i].remove()
+                contours[i] = axes[i].contour(_km(coarse.x), _km(coarse.y), truth, levels=np.sort(lv), colors="0.3",
+                                              linewidths=0.8, linestyles="--")
             for v in range(n):
                 mine = seen & (sample_vehicle == v)
                 dots[v].set_data(_km(sample_xy[mine, 0]), _km(sample_xy[mine, 1]))
-                uavs[v].set_data([_km(traj_xy[k, v, 0])], [_km(traj_xy[k, v, 1])])
+                for j in (0, 1):
+                    uavs[j * n + v].set_data([_km(traj_xy[k, v, 0])], [_km(traj_xy[k, v, 1])])
                 goals[v].set_data([_km(traj_target[k, v, 0])], [_km(traj_target[k, v, 1])])
             title.set_text(f"t = {t / 3600:.2f} h, {int(seen.sum())} samples")
             writer.grab_frame()
+    plt.close(fig)
+    return path
+
+
+def f1_over_time(path: Path, rows: list[dict], levels, settle_h: float) -> Path:
+    """F1 and the contour's mean distance per level over time (``metrics_over_time.csv`` rows); the
+    times a level is absent from the truth are marked on the time axis (x), not drawn as F1 = 0."""
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, constrained_layout=True)
+    for i, level in enumerate(levels):
+        mine = [r for r in rows if r["level_kg_m3"] == float(level)]
+        h = np.array([r["time_s"] for r in mine]) / 3600
+        style = dict(ls=LEVEL_STYLES[i % len(LEVEL_STYLES)], marker="o", ms=3, label=f"{level:.0e} kg/m³")
+        line = axes[0].plot(h, [r["f1"] for r in mine], **style)[0]
+        axes[1].plot(h, [r["contour_mean_m"] for r in mine], color=line.get_color(), **style)
+        gone = np.array([r["region"] == "absent" for r in mine], dtype=bool)
+        if gone.any():
+            axes[0].plot(h[gone], np.zeros(gone.sum()), "x", color=line.get_color(), ms=6, clip_on=False,
+                         label=f"{level:.0e} absent from the truth")
+    for ax in axes:
+        ax.axvline(settle_h, color="0.6", lw=0.8, ls=":")
+    axes[0].set_ylabel("F1 (map at t vs truth at t)")
+    axes[0].set_ylim(0, 1.02)
+    axes[0].legend(fontsize=7)
+    axes[1].set_ylabel("contour mean distance [m]")
+    d = np.array([r["contour_mean_m"] for r in rows], dtype=float)
+    if np.any(np.isfinite(d) & (d > 0)):
+        axes[1].set_yscale("log")
+    axes[1].set_xlabel("time [h]")
+    fig.savefig(path, dpi=150)
     plt.close(fig)
     return path

@@ -152,13 +152,16 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, t
                        tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)")
     plots.comparison(figs / "fig3d_reconstruction.png", fld.grid, truth, final, floor_l, scn.levels)
     steps = np.arange(rec.done) * dt
+    plots.f1_over_time(figs / "f1_over_time.png", result.over_time, scn.levels, scn.output.settle_hours)
     plots.timeseries(figs / "metrics_over_time.png", times, f1, steps,
                      rec.min_pair_between_steps[: rec.done], rec.max_pair[: rec.done], scn.control.d_col,
                      scn.control.d_com)
 
 
-def animate_folder(folder: Path, out: Path | None = None, frames: int = 60) -> Path:
-    """Animate a results folder (``nbtrack animate DIR``): writes ``animation.gif`` in it by default.
+def animate_folder(folder: Path, out: Path | None = None, frames: int = 60, field=None) -> Path:
+    """Animate a results folder (``nbtrack animate DIR``): writes ``animation.mp4`` in it by default
+    (``animation.gif`` where ffmpeg is not installed). ``field``: the run's field (a dynamic one is
+    drawn as it moves; default: the truth at the end from ``reconstruction.nc``).
 
     A folder that is not a complete, well-formed run (missing or malformed files) is an
     :class:`~nbtrack.errors.InputError` naming the file."""
@@ -181,10 +184,15 @@ def animate_folder(folder: Path, out: Path | None = None, frames: int = 60) -> P
     if smp.size and not (np.all(smp[:, 4] > 0) and np.all(np.isin(smp[:, 1], np.arange(n)))):
         raise InputError("samples.csv", str(folder / "samples.csv"),
                          f"measured concentrations > 0 and vehicle numbers 0..{n - 1}")
-    out = Path(out) if out is not None else folder / "animation.gif"
+    out = Path(out) if out is not None else folder / "animation.mp4"
+    truth_of = None
+    if field is not None and getattr(field, "is_dynamic", False):
+        def truth_of(t: float) -> np.ndarray:
+            return truth_at(scn, field, t).log10(scn.sampling.floor)
     return plots.animate(out, grid, truth, np.log10(scn.sampling.floor), scn.levels, traj[:, 0, 0],
                          traj[:, :, 2:4], traj[:, :, 8:10], smp[:, 0], smp[:, 1].astype(int), smp[:, 2:4],
-                         np.log10(smp[:, 4]), frames=frames)
+                         np.log10(smp[:, 4]), frames=frames, truth_of=truth_of, sigma2=scn.sampling.noise_variance,
+                         process_noise=scn.sampling.process_noise)
 
 
 def _read_table(path: Path, columns: int) -> np.ndarray:
