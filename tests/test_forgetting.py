@@ -99,3 +99,15 @@ def test_negative_process_noise_is_refused():
         Sampling(process_noise=-1e-6)
     with pytest.raises(InputError, match="process_noise"):
         ProbabilisticMap(GRID, process_noise=float("nan"))
+
+
+def test_a_sample_older_than_the_memory_is_forgotten():
+    q = 1e-5
+    m = _map(q)
+    m.record(0.0, 50.0, 50.0, -7.0)
+    win = Window(5, 6, 5, 6)
+    assert np.isfinite(m.stats(win, t_now=memory_s(S2, q) - 1.0).var[0, 0])
+    gone = m.stats(win, t_now=memory_s(S2, q) + 1.0)
+    assert gone.var[0, 0] == np.inf and gone.mean[0, 0] == m.prior_mean  # unknown again: the prior
+    est = LocalLinearEstimator(10.0)
+    assert m.stats(win, est, t_now=memory_s(S2, q) + 1.0).var[0, 0] == np.inf

@@ -118,15 +118,7 @@ class SampleView:
         return int(self.id.size)
 
 
-def age_weight(age_s, sigma2: float, process_noise: float) -> np.ndarray:
-    """Weight ``sigma^2 / (sigma^2 + q a)`` of samples of age ``age_s`` (s) under the random-walk
-    process noise ``q = process_noise`` ((log10 units)^2 / s): the share of a fresh sample's
-    precision an old one still carries (1 at age 0 or with ``q = 0``). Negative ages count as 0."""
-    a = np.maximum(np.asarray(age_s, dtype=float), 0.0)
-    return sigma2 / (sigma2 + process_noise * a)
-
-
-#: A sample stops counting in the reconstruction (``metrics.reconstruct``) once its standard
+#: A sample stops counting (weight 0, in the maps and in the reconstruction) once its standard
 #: deviation under the process noise exceeds this, log10 units (the on-level band, 10^0.25: such a
 #: sample no longer tells on which side of a level its cell lies).
 FORGET_STD_DECADES = 0.25
@@ -137,6 +129,15 @@ def memory_s(sigma2: float, process_noise: float) -> float:
     if process_noise <= 0:
         return math.inf
     return max(FORGET_STD_DECADES**2 - sigma2, 0.0) / process_noise
+
+
+def age_weight(age_s, sigma2: float, process_noise: float) -> np.ndarray:
+    """Weight ``sigma^2 / (sigma^2 + q a)`` of samples of age ``age_s`` (s) under the random-walk
+    process noise ``q = process_noise`` ((log10 units)^2 / s): the share of a fresh sample's
+    precision an old one still carries (1 at age 0 or with ``q = 0``); 0 beyond :func:`memory_s`
+    (forgotten: a cell whose samples are all that old is unknown again). Negative ages count as 0."""
+    a = np.maximum(np.asarray(age_s, dtype=float), 0.0)
+    return np.where(a <= memory_s(sigma2, process_noise), sigma2 / (sigma2 + process_noise * a), 0.0)
 
 
 @dataclass(frozen=True)
