@@ -443,13 +443,15 @@ def _evaluate(mission: Mission, out: Path | None) -> Result:
     """Metrics of the mission so far; writes the results folder (and ``faults.json``) into ``out``."""
     scn, fld, rec = mission.scenario, mission.field, mission.record
     values, final, over_time = evaluate(rec, fld, scn, mission.wall_s, mission.timeline)
+    end = mission.field_at_end()
     values["warnings"] = mission.warnings + _safety_warnings(rec, scn, mission.dt) + _time_limit_warnings(rec, scn)
     span = span_warning(mission.field, mission.start_time, mission.start_time + rec.done * mission.dt)
     values["warnings"] += [span] if span else []
     values["faults"] = {"vehicles_lost": int((~mission.alive).sum()), **rec.comm}
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)
-    result = Result(scn, fld, rec, values, reconstruction_log10=final, over_time=over_time)
+    result = Result(scn, end, rec, values, reconstruction_log10=final, over_time=over_time,
+                    plume=fld if fld is not end else None)
     if out is not None:
         result.out = write_folder(out, result)
         write_faults(out / "faults.json", rec)

@@ -28,6 +28,13 @@ class Result:
     reconstruction_log10: np.ndarray | None = field(default=None, repr=False)
     #: Rows of ``metrics_over_time.csv`` (:data:`nbtrack.metrics.TIME_COLUMNS`), the end included.
     over_time: list = field(default_factory=list, repr=False)
+    #: The field as flown (a dynamic one: in time); ``field`` is its truth at the end. None: ``field``.
+    plume: object = field(default=None, repr=False)
+
+    @property
+    def flown(self):
+        """The field as flown: :attr:`plume`, or :attr:`field` when the run was static."""
+        return self.plume if self.plume is not None else self.field
 
     @property
     def levels(self) -> list[dict]:
@@ -105,8 +112,7 @@ def write_folder(out: Path, result: Result) -> Path:
     rec_io.write_metrics(out / "metrics.json", result.metrics)
     rec_io.write_samples(out / "samples.csv", rec, fld.georef)
     rec_io.write_trajectories(out / "trajectories.csv", rec, dt, fld.georef)
-    t_end = rec.done * dt
-    truth = truth_at(scn, fld, t_end).log10(floor)
+    truth = fld.log10(floor)  # the truth at the end
     final = result.reconstruction_log10
     rec_io.write_reconstruction(out / "reconstruction.nc", fld.grid, final, truth, floor, fld.georef)
     write_contours(out / "contours.geojson", final, fld.grid, scn.levels, georef=fld.georef,
@@ -147,7 +153,7 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, t
         tracks = [rec.trajectory[:k, v, :2] for v in range(rec.n_vehicles)]
         samples = [xy[(vehicle_col == v) & (time_col <= t)] for v in range(rec.n_vehicles)]
         field_t = final if t == t_end else reconstruction_at(rec, fld, t, scn)
-        truth_t = truth if t == t_end else truth_at(scn, fld, t).log10(scn.sampling.floor)
+        truth_t = truth if t == t_end else truth_at(scn, result.flown, t).log10(scn.sampling.floor)
         plots.snapshot(figs / f"fig3{letter}_{t / 3600:.1f}h.png", fld.grid, truth_t, field_t, floor_l, scn.levels,
                        tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)")
     plots.comparison(figs / "fig3d_reconstruction.png", fld.grid, truth, final, floor_l, scn.levels)
