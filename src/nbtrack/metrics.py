@@ -74,8 +74,12 @@ def reconstruct(x, y, log10_value, grid: Grid, floor_log10: float, weights=None)
         interp = LinearNDInterpolator(pts, mean_v, fill_value=float(floor_log10))
     except QhullError:  # all samples on one line: no area to interpolate over
         return out
-    xx, yy = np.meshgrid(grid.x, grid.y)
-    return interp(xx, yy)
+    # only the cells in the samples' bounding box can lie inside their hull; the rest is the floor
+    jx = slice(int(np.searchsorted(grid.x, pts[:, 0].min())), int(np.searchsorted(grid.x, pts[:, 0].max(), "right")))
+    jy = slice(int(np.searchsorted(grid.y, pts[:, 1].min())), int(np.searchsorted(grid.y, pts[:, 1].max(), "right")))
+    xx, yy = np.meshgrid(grid.x[jx], grid.y[jy])
+    out[jy, jx] = interp(xx, yy)
+    return out
 
 
 # --- contours -----------------------------------------------------------------------
@@ -85,10 +89,18 @@ def contour_points(field_log10: np.ndarray, grid: Grid, level_log10: float, spac
     The field is padded with a value below the level, so a region that touches the border
     gets a closed contour along the border (the super-level set's boundary).
     """
-    low = min(float(np.nanmin(field_log10)), level_log10) - 1.0
+    above = np.asarray(field_log10) >= level_log10
+    if not above.any():
+        return np.empty((0, 2))
+    low = min(float(np.nanmin(field_log10)), level_log10) - 1.0  # the pad below the level (whole field)
+    # the lines run between cells above and below the level: a box around the cells above with a
+    # margin of one cell holds them all (the same lines, at a fraction of the cost)
+    rows, cols = np.flatnonzero(above.any(axis=1)), np.flatnonzero(above.any(axis=0))
+    jy, jx = slice(max(rows[0] - 1, 0), rows[-1] + 2), slice(max(cols[0] - 1, 0), cols[-1] + 2)
+    field_log10, gx, gy = np.asarray(field_log10)[jy, jx], grid.x[jx], grid.y[jy]
     padded = np.pad(field_log10, 1, constant_values=low)
-    xs = np.concatenate([[grid.x[0] - grid.dx], grid.x, [grid.x[-1] + grid.dx]])
-    ys = np.concatenate([[grid.y[0] - grid.dx], grid.y, [grid.y[-1] + grid.dx]])
+    xs = np.concatenate([[gx[0] - grid.dx], gx, [gx[-1] + grid.dx]])
+    ys = np.concatenate([[gy[0] - grid.dx], gy, [gy[-1] + grid.dx]])
     gen = contourpy.contour_generator(xs, ys, padded, line_type=contourpy.LineType.Separate)
     lines = gen.lines(level_log10)
     return np.concatenate([_resample(line, spacing) for line in lines]) if lines else np.empty((0, 2))
