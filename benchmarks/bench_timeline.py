@@ -24,11 +24,10 @@ from nbtrack import metrics, scenario, sim
 from nbtrack.sim.timeline import Timeline
 
 
-def f1_only(tl: Timeline, rec, t: float) -> None:
-    """The pre-issue-16 evaluation: reconstruct, F1 per level."""
+def f1_only(tl: Timeline, rec, t: float, truth: np.ndarray) -> None:
+    """The pre-issue-16 evaluation: reconstruct, F1 per level (the truth computed once per run)."""
     scn, fld = tl.scenario, tl.field
     r = tl.reconstruction(tl.samples(rec), t, fld.grid)
-    truth = fld.log10(scn.sampling.floor)
     for lv in scn.levels:
         ll = np.log10(lv)
         metrics.set_scores(r >= ll, truth >= ll)
@@ -45,10 +44,11 @@ def main() -> None:
     wall = time.perf_counter() - t0
     tl, t = Timeline(res.scenario, res.field), res.metrics["sim_s"]
     tl.rows(res.record, t)  # warm the true contours (computed once per static field)
+    truth = res.field.log10(res.scenario.sampling.floor)
     old, new = [], []
     for _ in range(args.repeat):
         a = time.perf_counter()
-        f1_only(tl, res.record, t)
+        f1_only(tl, res.record, t, truth)
         b = time.perf_counter()
         tl.rows(res.record, t)
         old.append(b - a)

@@ -108,3 +108,15 @@ def test_run_writes_metrics_over_time_and_settled_figures(tmp_path):
     mine = [float(r["f1"]) for r in rows if float(r["level_kg_m3"]) == lv["level"]]
     assert lv["settled_times"] == 4 and np.isclose(lv["f1_time_mean"], np.mean(mine), rtol=1e-5)
     assert np.isclose(lv["f1_worst"], min(mine), rtol=1e-5) and lv["f1"] == res.levels[0]["f1"]
+
+
+def test_the_example_sweeps_vary_the_process_noise_and_flatten_the_figures_over_time():
+    from pathlib import Path
+
+    from nbtrack import campaign
+
+    specs = campaign.plan(campaign.load_sweep("examples/sweep_veering_q.toml"), Path("unused"), Path("examples"))
+    qs = sorted({s.scenario["sampling"]["process_noise"] for s in specs})
+    assert qs == [0.0, 1e-6, 1e-5, 1e-4] and {s.scenario["plume"] for s in specs} == {"puff"}
+    row = campaign.flatten_metrics({"levels": [{"level": 1e-7, "f1_time_mean": 0.9, "f1_worst": 0.8}]})
+    assert row == {"f1_time_mean_1e-07": 0.9, "f1_worst_1e-07": 0.8}
