@@ -205,18 +205,23 @@ def animate(path: Path, grid: Grid, true_log10, floor_log10, levels, traj_time_s
 
 
 def f1_over_time(path: Path, rows: list[dict], levels, settle_h: float) -> Path:
-    """F1 and the contour's mean distance per level over time (``metrics_over_time.csv`` rows); the
-    times a level is absent from the truth are marked on the time axis (x), not drawn as F1 = 0."""
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, constrained_layout=True)
+    """F1, the contour's mean distance and the area above each level over time
+    (``metrics_over_time.csv`` rows): the map at t against the truth at t. The times a level is
+    absent from the truth are marked on the F1 axis (x), not drawn as F1 = 0; the areas show the
+    map following a shrinking plume down (truth solid, map dashed)."""
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True, constrained_layout=True)
     for i, level in enumerate(levels):
         mine = [r for r in rows if r["level_kg_m3"] == float(level)]
         h = np.array([r["time_s"] for r in mine]) / 3600
-        style = dict(ls=LEVEL_STYLES[i % len(LEVEL_STYLES)], marker="o", ms=3, label=f"{level:.0e} kg/m³")
-        line = axes[0].plot(h, [r["f1"] for r in mine], **style)[0]
-        axes[1].plot(h, [r["contour_mean_m"] for r in mine], color=line.get_color(), **style)
+        style = dict(ls=LEVEL_STYLES[i % len(LEVEL_STYLES)], marker="o", ms=3)
+        line = axes[0].plot(h, [r["f1"] for r in mine], label=f"{level:.0e} kg/m³", **style)[0]
+        c = line.get_color()
+        axes[1].plot(h, [r["contour_mean_m"] for r in mine], color=c, **style)
+        axes[2].plot(h, [r["true_area_m2"] / 1e6 for r in mine], color=c, ls="-", lw=1.2)
+        axes[2].plot(h, [r["est_area_m2"] / 1e6 for r in mine], color=c, ls="--", lw=1.2)
         gone = np.array([r["region"] == "absent" for r in mine], dtype=bool)
         if gone.any():
-            axes[0].plot(h[gone], np.zeros(gone.sum()), "x", color=line.get_color(), ms=6, clip_on=False,
+            axes[0].plot(h[gone], np.zeros(gone.sum()), "x", color=c, ms=6, clip_on=False,
                          label=f"{level:.0e} absent from the truth")
     for ax in axes:
         ax.axvline(settle_h, color="0.6", lw=0.8, ls=":")
@@ -227,7 +232,11 @@ def f1_over_time(path: Path, rows: list[dict], levels, settle_h: float) -> Path:
     d = np.array([r["contour_mean_m"] for r in rows], dtype=float)
     if np.any(np.isfinite(d) & (d > 0)):
         axes[1].set_yscale("log")
-    axes[1].set_xlabel("time [h]")
+    axes[2].set_ylabel("area above the level [km²]\n(truth solid, map dashed)")
+    a = np.array([[r["true_area_m2"], r["est_area_m2"]] for r in rows], dtype=float)
+    if np.any(a > 0):
+        axes[2].set_yscale("log")
+    axes[2].set_xlabel("time [h]")
     fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
