@@ -1,0 +1,53 @@
+"""The Done-when table of issue 16 from campaign tables: per group and level, over the seeds, the
+time-mean figures of the map at t against the truth at t (t >= output.settle_hours).
+
+    python benchmarks/table_over_time.py campaigns/veering-eval/results.csv campaigns/veering-lawnmower/results.csv
+
+Groups are (scenario, strategy, sampling.process_noise); per level: seeds, the mean over seeds of
+``f1_time_mean`` (and its smallest seed value), of ``contour_mean_m_time_mean`` (its largest), the
+worst F1 at any time of any seed, the lag; per group the smallest connectivity share, the smallest
+pair distance between steps and the fallbacks (sum). Only runs with status ok count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import pandas as pd
+
+
+def fmt(x: float, spec: str) -> str:
+    """``x`` formatted; infinity (a time without a mapped contour) as ∞, missing as —."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    return "∞" if math.isinf(x) else format(x, spec)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("tables", nargs="+")
+    args = ap.parse_args()
+    df = pd.concat([pd.read_csv(t) for t in args.tables], ignore_index=True)
+    df = df[df["status"] == "ok"]
+    if "sampling.process_noise" not in df:
+        df["sampling.process_noise"] = float("nan")
+    tags = sorted({c[len("f1_time_mean_"):] for c in df.columns if c.startswith("f1_time_mean_")}, key=float)
+    print("| scenario | strategy | q | level | seeds | F1 time-mean (min seed) | contour mean m (max seed) "
+          "| worst F1 | lag s | connectivity | min pair m | fallbacks |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    keys = ["scenario", "strategy", "sampling.process_noise"]
+    for key, g in df.groupby(keys, dropna=False):
+        for tag in tags:
+            f1, d = g[f"f1_time_mean_{tag}"].astype(float), g[f"contour_mean_m_time_mean_{tag}"].astype(float)
+            d = d.fillna(math.inf)  # a time with no mapped contour: infinite distance (null in JSON)
+            print(f"| {key[0]} | {key[1]} | {key[2]:g} | {tag} | {', '.join(map(str, sorted(g['seed'])))} | "
+                  f"{fmt(f1.mean(), '.3f')} ({fmt(f1.min(), '.3f')}) | {fmt(d.mean(), '.0f')} ({fmt(d.max(), '.0f')}) | "
+                  f"{fmt(g[f'f1_worst_{tag}'].astype(float).min(), '.3f')} | "
+                  f"{fmt(g[f'sample_age_median_s_time_median_{tag}'].astype(float).median(), '.0f')} | "
+                  f"{fmt(g['connectivity_share'].min(), '.3f')} | {fmt(g['min_pair_distance_between_steps_m'].min(), '.1f')} | "
+                  f"{int(g['mpc_fallbacks'].sum())} |")
+
+
+if __name__ == "__main__":
+    main()
