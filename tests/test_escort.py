@@ -92,3 +92,20 @@ def test_escorts_fan_out_instead_of_converging_on_one_line():
     straight.bind(team)
     x, y = straight.propose(m, here, 1e-5, np.random.default_rng(0))
     assert x > here[0] + 70 and abs(y - here[1]) <= 10
+
+
+def test_a_forgotten_level_is_not_well_sampled_and_is_tracked_again():
+    """With process noise the own level counts only the samples the map still counts (docs/dynamic.md)."""
+    q = 1e-5
+    forgetting = Sampling(process_noise=q)
+    e = Escort(Fixed(), forgetting, stretch=0.85, min_on_level=50)
+    e.bind(TeamContext(1, 2, GRID, control=Control(d_com=3000.0), levels=(1e-7, 1e-5)))
+    here, rng = np.array([1100.0, 1100.0]), np.random.default_rng(0)
+    fresh = new_map(forgetting, GRID, 1)
+    stale = new_map(forgetting, GRID, 1)
+    for m, t0 in ((fresh, 0.0), (stale, -7000.0)):  # the memory at q = 1e-5 is 6240 s
+        for k in range(60):
+            m.record(t0 + k, 1000.0 + 10 * (k % 30), 1000.0 + 10 * (k // 30), -5.0)
+        m.add(Sample(id=0, vehicle=0, t=60.0, x=4000.0, y=1100.0, z=-7.0))
+    assert e.propose(fresh, here, 1e-5, rng) != (1005.0, 1005.0)  # escorts
+    assert e.propose(stale, here, 1e-5, rng) == (1005.0, 1005.0)  # its level forgotten: back to it

@@ -33,6 +33,7 @@ from ..config import Sampling
 from ..errors import InputError
 from ..levels import ON_LEVEL_DECADES
 from ..mapping import ProbabilisticMap, Window
+from ..mapping.estimate import memory_s
 from .base import Sampler, TeamContext, bind_team, random_argmin, register
 from .track import Spread, make_track
 
@@ -118,8 +119,13 @@ class Escort:
         return best
 
     def _on_level_count(self, map: ProbabilisticMap, level: float) -> int:
-        """Samples in the map within ``ON_LEVEL_DECADES`` of ``level`` (any vehicle's)."""
-        return int(np.count_nonzero(np.abs(map.column("z") - math.log10(level)) <= ON_LEVEL_DECADES))
+        """Samples in the map within ``ON_LEVEL_DECADES`` of ``level`` (any vehicle's) that the map
+        still counts: with process noise, those younger than its memory (docs/dynamic.md), so a
+        vehicle whose own level has been forgotten stops escorting and goes back to it."""
+        z = map.column("z")
+        if map.process_noise > 0:
+            z = z[map.now - map.column("t") <= memory_s(map.sigma2, map.process_noise)]
+        return int(np.count_nonzero(np.abs(z - math.log10(level)) <= ON_LEVEL_DECADES))
 
 
 def make_track_escort(params: Sampling, spread: bool = True, name: str = "track-escort") -> Sampler:
