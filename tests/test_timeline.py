@@ -120,3 +120,12 @@ def test_the_example_sweeps_vary_the_process_noise_and_flatten_the_figures_over_
     assert qs == [0.0, 1e-6, 1e-5, 1e-4] and {s.scenario["plume"] for s in specs} == {"puff"}
     row = campaign.flatten_metrics({"levels": [{"level": 1e-7, "f1_time_mean": 0.9, "f1_worst": 0.8}]})
     assert row == {"f1_time_mean_1e-07": 0.9, "f1_worst_1e-07": 0.8}
+
+
+def test_a_level_absent_at_the_end_is_reported_absent_in_metrics_json():
+    scn = two(30, output={"progress": False}, vehicles=[{"start": [-800, 700], "level": 1e-6},
+                                                        {"start": [-300, 1450], "level": 1e-2}])
+    res = sim.run(scn, small_field())
+    present, absent = res.levels
+    assert present["region"] == "present" and 0 <= present["f1"] <= 1
+    assert absent["region"] == "absent" and math.isnan(absent["f1"]) and math.isnan(absent["contour_mean_m"])

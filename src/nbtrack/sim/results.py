@@ -68,8 +68,12 @@ def evaluate(rec: Recorder, fld: Field, scn: Scenario, wall_s: float,
     levels = []
     for lv in scn.levels:
         mine = np.isclose(level_col, lv, rtol=1e-9)
-        levels.append({**metrics.level_scores(final, truth, fld.grid, lv, xy, true_at[mine]).as_dict(),
-                       **settled.get(float(lv), {})})
+        scores = metrics.level_scores(final, truth, fld.grid, lv, xy, true_at[mine]).as_dict()
+        present = bool(np.any(truth >= np.log10(lv)))
+        if not present:  # no true region at the end: reported as absent, not as F1 of a missing contour
+            scores.update({k: float("nan") for k in ("f1", "iou", "contour_mean_m", "contour_p95_m",
+                                                     "hausdorff_m", "coverage")})
+        levels.append({**scores, "region": "present" if present else "absent", **settled.get(float(lv), {})})
     done = slice(0, rec.done)
     solves = rec.solve_seconds
     out = {
