@@ -18,7 +18,10 @@ from .timeline import Timeline, truth_at
 
 @dataclass
 class Result:
-    """A finished (or stopped) run: its scenario, record, metrics and where it was written."""
+    """A finished (or stopped) run: its scenario, record, metrics and where it was written.
+
+    ``field`` is the truth at the run's end (``plume.frame(t_end)``: the field itself when static);
+    ``plume`` the field the run flew in (a :class:`~nbtrack.plume.PlumeField`; None: ``field``)."""
 
     scenario: Scenario
     field: Field
@@ -28,12 +31,11 @@ class Result:
     reconstruction_log10: np.ndarray | None = field(default=None, repr=False)
     #: Rows of ``metrics_over_time.csv`` (:data:`nbtrack.metrics.TIME_COLUMNS`), the end included.
     over_time: list = field(default_factory=list, repr=False)
-    #: The field as flown (a dynamic one: in time); ``field`` is its truth at the end. None: ``field``.
-    plume: object = field(default=None, repr=False)
+    plume: object | None = field(default=None, repr=False)
 
     @property
     def flown(self):
-        """The field as flown: :attr:`plume`, or :attr:`field` when the run was static."""
+        """The field as flown: :attr:`plume`, or :attr:`field` when it is not given."""
         return self.plume if self.plume is not None else self.field
 
     @property
