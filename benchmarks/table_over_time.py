@@ -14,7 +14,11 @@ from __future__ import annotations
 import argparse
 import math
 
+from pathlib import Path
+
 import pandas as pd
+
+from nbtrack import scenario
 
 
 def fmt(x: float, spec: str) -> str:
@@ -32,6 +36,9 @@ def main() -> None:
     df = df[df["status"] == "ok"]
     if "sampling.process_noise" not in df:
         df["sampling.process_noise"] = float("nan")
+    unset = df["sampling.process_noise"].isna()  # not varied: the run's own scenario says
+    df.loc[unset, "sampling.process_noise"] = [scenario.load(Path(f) / "config.toml").sampling.process_noise
+                                               for f in df.loc[unset, "folder"]]
     tags = sorted({c[len("f1_time_mean_"):] for c in df.columns if c.startswith("f1_time_mean_")}, key=float)
     print("| scenario | strategy | q | level | seeds | F1 time-mean (min seed) | contour mean m (max seed) "
           "| worst F1 | lag s | connectivity | min pair m | fallbacks |")
