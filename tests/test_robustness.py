@@ -51,7 +51,7 @@ def same_metrics(a: dict, b: dict) -> None:
         a.pop(key), b.pop(key)
     ma, mb = a.pop("mpc"), b.pop("mpc")
     assert {k: v for k, v in ma.items() if k not in TIMING_FIELDS} == {k: v for k, v in mb.items() if k not in TIMING_FIELDS}
-    assert a == b
+    np.testing.assert_equal(a, b)  # NaN (e.g. no time after output.settle_hours yet) equals NaN
 
 
 def same_folders(x: Path, y: Path) -> None:
