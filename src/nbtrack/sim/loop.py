@@ -48,6 +48,7 @@ from ..scenario import Puff, Scenario, from_toml, paper_scenario
 from . import checkpoint, faults, folder
 from .recorder import Recorder, write_faults
 from .results import Result, evaluate, write_folder
+from .timeline import Timeline
 from .vehicle import MPCPilot, TeamStep, Vehicle, generators, team_step
 
 
@@ -160,6 +161,7 @@ class Mission:
         coordinator = PlanCoordinator(mpc, [v.start for v in scn.vehicles]) if plans.active(mpc.params, n) else None
         self.pilot = MPCPilot(mpc, self.dt, n, coordinator)
         self.record = Recorder(n, scn.steps)
+        self.timeline = Timeline(scn, fld)
         self.k = 0
         self.wall_s = 0.0  # wall time spent stepping, s (summed over resumed segments)
         self._field_sha256: str | None = None
@@ -212,6 +214,8 @@ class Mission:
         self._record(k, team_step(self.vehicles, truth, self.t, self.pilot, self._share), truth)
         self.k += 1
         rec.done = self.k
+        if self.timeline.due(k * self.dt):  # every output.metrics_interval: the map and the truth at t
+            rec.over_time.extend(self.timeline.rows(rec, k * self.dt))
 
     def truth_now(self):
         """The true field as the vehicles measure it now (field time ``start_time + t``): the field
@@ -456,8 +460,9 @@ def _time_limit_warnings(rec, scn: Scenario) -> list[str]:
 
 def _evaluate(mission: Mission, out: Path | None) -> Result:
     """Metrics of the mission so far; writes the results folder (and ``faults.json``) into ``out``."""
-    scn, fld, rec = mission.scenario, mission.field_at_end(), mission.record
-    values, final = evaluate(rec, fld, scn, mission.wall_s)
+    scn, fld, rec = mission.scenario, mission.field, mission.record
+    values, final, over_time = evaluate(rec, fld, scn, mission.wall_s, mission.timeline)
+    end = mission.field_at_end()
     values["warnings"] = mission.warnings + _safety_warnings(rec, scn, mission.dt) + _time_limit_warnings(rec, scn)
     span = span_warning(mission.field, mission.start_time, mission.start_time + rec.done * mission.dt)
     values["warnings"] += [span] if span else []
@@ -466,7 +471,7 @@ def _evaluate(mission: Mission, out: Path | None) -> Result:
         values["plans"] = dict(mission.pilot.plans.counts)
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)
-    result = Result(scn, fld, rec, values, reconstruction_log10=final, plume=mission.field)
+    result = Result(scn, end, rec, values, reconstruction_log10=final, over_time=over_time, plume=fld)
     if out is not None:
         result.out = write_folder(out, result)
         write_faults(out / "faults.json", rec)
