@@ -117,7 +117,7 @@ DEFAULT_SPREAD_WEIGHT = 8.0
 #: Short-range part of the repulsion: length, m, and weight, log units. Teams larger than the
 #: MPC's n_max otherwise climb the same ridge as a pack, and a knot of more than n_max vehicles
 #: within ~70 m is beyond what each vehicle's MPC (n_max - 1 neighbours) can keep apart
-#: (README, "Safety above n_max"). 30 outweighs any other stage-1 difference within ~50 m.
+#: (docs/performance.md, "Safety above n_max"). 30 outweighs any other stage-1 difference within ~50 m.
 DEFAULT_CLOSE_M = 50.0
 DEFAULT_CLOSE_WEIGHT = 30.0
 #: A teammate's newest sample older than this (relative to this vehicle's own newest) is ignored, s.

@@ -91,7 +91,7 @@ def check_fits(scn: Scenario, fld: Field) -> list[str]:
     elif len(scn.vehicles) > scn.control.n_max:
         warnings.append(f"{len(scn.vehicles)} vehicles but control.n_max = {scn.control.n_max} and control.plans = "
                         "\"off\": each vehicle avoids only its n_max - 1 nearest neighbours, so d_col is not guaranteed "
-                        "in dense groups (README, 'Safety above n_max'); check min_pair_distance_m")
+                        "in dense groups (docs/performance.md, 'Safety above n_max'); check min_pair_distance_m")
     warnings += geometry_warnings(scn, fld)
     top = float(fld.values.max())
     for lv in scn.levels:
