@@ -128,6 +128,9 @@ class Control(Section):
                               "move from its last communicated one at each instant (the margin others add)")
     plan_max_age: int = Field(default=3, ge=1, le=50, description="A, steps: a received plan older than this is "
                               "replaced by the sender's whole reachable set")
+    plan_retree: int = Field(default=60, ge=0, le=1_000_000, description="steps between the agreed spanning "
+                             "tree's hand-overs (docs/control.md, 'Link hand-over'); a loss re-trees at once; "
+                             "0: the start positions' tree for the whole mission, links to a lost vehicle dropped")
     cold_start_steps: int = Field(default=300, ge=1, le=1_000_000, description=(
         "the solvers restart cold every this many steps, so their warm state depends on the step index "
         "alone and a checkpoint at such a step resumes bit for bit (checkpoints are taken there)"))

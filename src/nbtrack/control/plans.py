@@ -92,6 +92,7 @@ class PlanRules:
     R_h: float           # within this a vehicle is bound (compatibility on)
     R_t: float           # a tree link closer than this cannot exceed d_com
     R_th: float          # a tree link beyond this binds both ends
+    R_a: float           # a link may join the tree at a hand-over only when its ends are this close
 
     @property
     def L(self) -> int:
@@ -117,7 +118,8 @@ class PlanRules:
             raise InputError("control.d_com", c.d_com, f"> {R_h + 2 * rho + A * c.plan_delta + 2 * c.v_max * T * A:.6g} m "
                              "for communicated plans (control.plans): the tree links' zone must lie beyond the "
                              "collision zone (or smaller plan_delta, plan_max_age, horizon)")
-        return cls(N, K, T, deltas, d, d_com, A, rho, R_c, R_h, R_t, R_th)
+        R_a = R_th - 2 * c.v_max * T   # so its rows start >= A steps after it joined (docs/control.md)
+        return cls(N, K, T, deltas, d, d_com, A, rho, R_c, R_h, R_t, R_th, R_a)
 
     def drift(self, age: int) -> np.ndarray:
         """S_k(age) (L,): how far a plan ``age`` steps old can be from its sender's current plan at
@@ -153,6 +155,25 @@ def spanning_tree(starts: np.ndarray) -> list[tuple[int, int]]:
         return []
     d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
     mst = minimum_spanning_tree(sp.csr_array(np.where(d > 0, d, 1e-9) * (1 - np.eye(len(p))))).tocoo()
+    return sorted((int(min(i, j)), int(max(i, j))) for i, j in zip(mst.row, mst.col))
+
+
+def hand_over(tree, positions: np.ndarray, alive: np.ndarray, R_a: float) -> list[tuple[int, int]]:
+    """The agreed tree after a hand-over (docs/control.md, 'Link hand-over'): the minimum spanning
+    forest of the live vehicles over the links of ``tree`` between live vehicles (kept, whatever their
+    length) and the pairs closer than ``R_a`` (new links, which need no rows yet), links ``(i, j)``
+    with i < j. ``positions`` (n, 2), m, known to every vehicle (the state channel); every vehicle
+    computes the same tree. If ``tree`` spans the live vehicles so does the result."""
+    p = np.asarray(positions, dtype=float).reshape(-1, 2)
+    alive = np.asarray(alive, dtype=bool)
+    q = np.where(alive[:, None], p, 0.0)
+    d = np.hypot(*(q[:, None, :] - q[None, :, :]).transpose(2, 0, 1))
+    ok = (d < R_a) & alive[:, None] & alive[None, :]
+    for i, j in tree:
+        if alive[i] and alive[j]:
+            ok[i, j] = ok[j, i] = True
+    ok = np.triu(ok, k=1)
+    mst = minimum_spanning_tree(sp.csr_array(np.where(ok, np.maximum(d, 1e-9), 0.0))).tocoo()
     return sorted((int(min(i, j)), int(max(i, j))) for i, j in zip(mst.row, mst.col))
 
 
@@ -253,6 +274,8 @@ class PlanCoordinator:
         self.k = 0
         self.lost_at = np.full(self.n, -1, dtype=np.int64)
         self.counts = {"bound_steps": 0, "plan_fallbacks": 0, "reach_set_rows": 0}
+        if self.params.control.plan_retree:   # link hand-over (docs/control.md); else the start tree for ever
+            self.counts.update(tree_hand_overs=0, tree_links_added=0, tree_split_steps=0)
         one = mpc.models.model(1)
         self._one = one
         s, c = directions(FACES)
@@ -271,7 +294,9 @@ class PlanCoordinator:
         """Every live vehicle's input (n, 2) and ``(vehicle, SolveInfo)``; then the new plans are published
         (all after the solves, so each vehicle of this step used the plans of the steps before)."""
         t = self.k
-        self.lost_at[(~alive) & (self.lost_at < 0)] = t
+        lost_now = (~alive) & (self.lost_at < 0)
+        self.lost_at[lost_now] = t
+        self._hand_over(seen, alive, t, bool(lost_now.any()))
         inputs, solves, new = np.zeros((self.n, 2)), [], {}
         for v in np.flatnonzero(alive):
             inputs[v], info, new[int(v)] = self.control(int(v), states, seen, targets, alive, t)
@@ -280,6 +305,23 @@ class PlanCoordinator:
             self.book.publish(v, t, pos)
         self.k += 1
         return inputs, solves
+
+    def _hand_over(self, seen: np.ndarray, alive: np.ndarray, t: int, lost_now: bool) -> None:
+        """Link hand-over at the agreed epochs (every ``plan_retree`` steps), at a loss, and at every
+        step while the tree does not span the live vehicles (a loss it could not yet repair). Every
+        vehicle computes the same tree from the same states, before any solve of step t."""
+        E = self.params.control.plan_retree
+        live = int(np.count_nonzero(alive))
+        split = len([1 for i, j in self.tree if alive[i] and alive[j]]) < live - 1
+        if not E or not (lost_now or split or (t > 0 and t % E == 0)):
+            return
+        new = hand_over(self.tree, seen[:, :2], alive, self.rules.R_a)
+        if new != self.tree:
+            self.counts["tree_hand_overs"] += 1
+            self.counts["tree_links_added"] += len(set(new) - set(self.tree))
+            self.tree = new
+        if len(new) < live - 1:
+            self.counts["tree_split_steps"] += 1
 
     def deliver(self, components) -> None:
         """This step's message exchange (see :meth:`PlanBook.deliver`)."""
@@ -518,13 +560,16 @@ class PlanCoordinator:
     # --- checkpoints -----------------------------------------------------------------------------------
     def state_dict(self) -> dict:
         return {"k": int(self.k), "lost_at": self.lost_at.copy(), "book": self.book.state_dict(),
-                "counts": {k: int(v) for k, v in self.counts.items()}}
+                "counts": {k: int(v) for k, v in self.counts.items()},
+                "tree": np.array(self.tree, dtype=np.int64).reshape(-1, 2)}
 
     def load_state(self, d: dict) -> None:
         self.k = int(d["k"])
         self.lost_at = np.asarray(d["lost_at"]).astype(np.int64).copy()
         self.book.load_state(d["book"])
         self.counts = {k: int(v) for k, v in d["counts"].items()}
+        if "tree" in d:  # checkpoints before the link hand-over keep the start tree
+            self.tree = [(int(i), int(j)) for i, j in np.asarray(d["tree"]).reshape(-1, 2)]
 
 
 class BoundLP:
