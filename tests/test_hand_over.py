@@ -87,6 +87,18 @@ def test_hand_over_keeps_the_old_links_and_adds_only_short_ones():
         assert all((i, j) in tree or d[i, j] < r.R_a for i, j in new)
 
 
+def test_a_start_link_beyond_d_com_in_the_plans_norm_is_warned():
+    # 2995 m along a face normal of the 16-gon is 3053 m in its norm: the link's rows can never hold
+    params = MPCParams(Control())
+    assert plans.gauge(np.array([2995.0, 0.0])) > 3000.0
+    w = plans.start_warnings(params, np.array([[0.0, 0.0], [2995.0, 0.0]]))
+    assert len(w) == 1 and "16-gon norm" in w[0] and "2995 m" in w[0]
+    assert plans.start_warnings(params, np.array([[0.0, 0.0], [2940.0, 0.0]])) == []
+    fall = coordinator(np.array([[1000.0, 5000.0], [3995.0, 5000.0]]))   # and they do fall back, at rest
+    fly(fall, np.array([[1000.0, 5000.0, 0, 0], [3995.0, 5000.0, 0, 0]]), np.array([[1000.0, 5000.0], [3995.0, 5000.0]]), 3)
+    assert fall.counts["plan_fallbacks"] == fall.counts["bound_steps"] == 6
+
+
 def crossing():
     """A and D pass B and C, flying apart: 1 = B (0, 0) and 2 = C (2995, 0) at rest, the long link
     B -- C; 0 = A from (200, 400) to -x, 3 = D from (2795, 400) to +x (free: nobody within R_h); tree A-B, B-C, C-D (m, from

@@ -190,10 +190,13 @@ def start_warnings(params: MPCParams, starts: np.ndarray) -> list[str]:
         out.append(f"{int(close.sum())} pairs start closer than {c.d_col_at_steps:.4g} m (d_col with its between-steps "
                    f"margin; the closest: vehicles {iu[0][k]} and {iu[1][k]}, {d[iu][k]:.4g} m): communicated plans "
                    "guarantee d_col only for pairs that start apart")
-    far = [(i, j) for i, j in spanning_tree(p) if d[i, j] > c.d_com]
+    # a tree link's rows hold the plans within d_com - TOL in ||.||_P (>= the Euclidean distance; up to
+    # 1 / cos(pi / 16) more along a face normal): a longer start link makes its ends' rows infeasible for ever
+    far = [(i, j) for i, j in spanning_tree(p) if gauge(p[i] - p[j]) > c.d_com - TOL - QUANTUM_M]
     if far:
         out.append(f"{len(far)} links of the start positions' spanning tree are longer than control.d_com = {c.d_com:g} m "
-                   f"(e.g. vehicles {far[0][0]} and {far[0][1]}): connectivity is not guaranteed")
+                   f"in the plans' 16-gon norm (e.g. vehicles {far[0][0]} and {far[0][1]}, {d[far[0]]:.6g} m): "
+                   "connectivity is not guaranteed")
     return out
 
 
