@@ -64,6 +64,9 @@ class Sampling(Section):
     floor: float = Field(default=1e-12, gt=0, description="concentration floor before the log, kg/m^3")
     weighting: Literal["literal", "decay", "gaussian"] = Field(
         default="literal", description="impact-area weighting of the paper's sampler (SPEC decision 3)")
+    process_noise: float = Field(default=0.0, ge=0, description="q, random-walk process noise of each cell's "
+                                 "log10 concentration, (log10 units)^2/s: a sample of age a counts with variance "
+                                 "sigma^2 + q a (0: the paper's static map; docs/dynamic.md)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Sampling":
@@ -281,7 +284,12 @@ class Output(Section):
     snapshot_hours: tuple[Annotated[float, Field(ge=0)], ...] = Field(
         default=(1.5, 4.0), description="times of the Fig. 3(a)-(b) snapshots, h (the end is always drawn)"
     )
-    metrics_interval: float = Field(default=900.0, gt=0, description="time between metric evaluations, s")
+    metrics_interval: float = Field(default=900.0, gt=0, description="time between metric evaluations "
+                                    "(metrics_over_time.csv, f1_over_time.csv), s")
+    settle_hours: float = Field(default=1.5, ge=0, description="metrics.json's time-mean and worst figures "
+                                "are taken over t >= this, h")
+    coverage_window: float = Field(default=1800.0, gt=0, description="coverage over time counts the samples "
+                                   "of age <= this, s (recent coverage)")
     progress: bool = Field(default=True, description="show a progress bar")
     checkpoint_minutes: float | None = Field(
         default=None, gt=0, description="write a checkpoint every this many simulated minutes (None: never)")
