@@ -609,22 +609,59 @@ def cf_dataset(grid: Grid, variables: dict, georef: GeoRef | None = None, attrs:
     """
     import xarray as xr
 
-    xo, yo = (0.0, 0.0) if georef is None else (georef.x_origin, georef.y_origin)
+    coords, crs = _cf_coords(grid, georef)
     ds = xr.Dataset(
         {name: (("y", "x"), values, dict(a)) for name, (values, a) in variables.items()},
-        coords={
-            "x": ("x", grid.x + xo, {"units": "m", "axis": "X", "standard_name": "projection_x_coordinate",
-                                     "long_name": "x of cell centre"}),
-            "y": ("y", grid.y + yo, {"units": "m", "axis": "Y", "standard_name": "projection_y_coordinate",
-                                     "long_name": "y of cell centre"}),
-        },
+        coords={name: (name, values, a) for name, (values, a) in coords.items()},
         attrs={"Conventions": "CF-1.8", "source": "nbtrack", **(attrs or {})},
     )
-    if georef is not None:
-        ds["crs"] = ((), np.int32(0), {**georef.crs.to_cf(), "nbtrack_x_origin": xo, "nbtrack_y_origin": yo})
+    if crs is not None:
+        ds["crs"] = ((), np.int32(0), crs)
         for name in variables:
             ds[name].attrs["grid_mapping"] = "crs"
     return ds
+
+
+def _cf_coords(grid: Grid, georef: GeoRef | None) -> tuple[dict, dict | None]:
+    """The CF x/y coordinates of ``grid`` (name -> (values, attrs)) and the grid mapping's
+    attributes (None without a ``georef``), as :func:`cf_dataset` and :func:`write_cf_netcdf` write them."""
+    xo, yo = (0.0, 0.0) if georef is None else (georef.x_origin, georef.y_origin)
+    coords = {
+        "x": (grid.x + xo, {"units": "m", "axis": "X", "standard_name": "projection_x_coordinate",
+                            "long_name": "x of cell centre"}),
+        "y": (grid.y + yo, {"units": "m", "axis": "Y", "standard_name": "projection_y_coordinate",
+                            "long_name": "y of cell centre"}),
+    }
+    crs = None if georef is None else {**georef.crs.to_cf(), "nbtrack_x_origin": xo, "nbtrack_y_origin": yo}
+    return coords, crs
+
+
+def write_cf_netcdf(path: Path, grid: Grid, variables: dict, georef: GeoRef | None = None,
+                    dtype: str = "f4", complevel: int = 4) -> None:
+    """Write ``variables`` (name -> (values (ny, nx), attrs)) on ``grid`` as a CF-1.8 NetCDF4 file
+    with netCDF4 directly: the file ``cf_dataset(...).to_netcdf(path, encoding={name: {"dtype":
+    "float32", "zlib": True, "complevel": 4}})`` writes (the same variables, attributes, fill values
+    and compression), without importing xarray."""
+    import netCDF4
+
+    coords, crs = _cf_coords(grid, georef)
+    with netCDF4.Dataset(path, "w", format="NETCDF4") as nc:
+        nc.setncatts({"Conventions": "CF-1.8", "source": "nbtrack"})
+        nc.createDimension("y", grid.ny)
+        nc.createDimension("x", grid.nx)
+        for name, (values, a) in variables.items():
+            v = nc.createVariable(name, dtype, ("y", "x"), zlib=True, complevel=complevel,
+                                  fill_value=np.array(np.nan, dtype=dtype))
+            v.setncatts({**a, **({"grid_mapping": "crs"} if crs is not None else {})})
+            v[...] = np.asarray(values).astype(dtype)
+        for name, (values, a) in coords.items():
+            v = nc.createVariable(name, "f8", (name,), fill_value=np.nan)
+            v.setncatts(a)
+            v[...] = values
+        if crs is not None:
+            v = nc.createVariable("crs", "i4", ())
+            v.setncatts(crs)
+            v.assignValue(0)
 
 
 # --- GeoTIFF -----------------------------------------------------------------------

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..grid import Grid
 from ..metrics import TIME_COLUMNS
-from ..plume.io import cf_dataset
+from ..plume.io import write_cf_netcdf
 
 TRAJECTORY_COLUMNS = ("time_s", "vehicle", "x_m", "y_m", "vx_m_s", "vy_m_s", "ax_m_s2", "ay_m_s2",
                       "target_x_m", "target_y_m")
@@ -194,14 +194,12 @@ def write_reconstruction(path: Path, grid: Grid, rec_log10: np.ndarray, true_log
     """``reconstruction.nc``: the interpolated field beside the true one, CF-style, kg m-3 (with the
     field's grid mapping where it is georeferenced)."""
     attrs = {"units": "kg m-3"}
-    ds = cf_dataset(grid, {
+    write_cf_netcdf(path, grid, {
         "reconstruction": (10.0 ** rec_log10, {**attrs, "long_name": (
             "linear interpolation of the samples over their Delaunay triangulation in log10 space; "
             f"floor {floor:g} kg m-3 outside their hull")}),
         "concentration": (10.0 ** true_log10, {**attrs, "long_name": "true concentration"}),
     }, georef)
-    packed = {"dtype": "float32", "zlib": True, "complevel": 4}
-    ds.to_netcdf(path, encoding={"reconstruction": packed, "concentration": packed})
 
 
 def write_faults(path: Path, rec: Recorder) -> None:
