@@ -51,9 +51,26 @@ def draw_true_contours(ax, grid: Grid, true_log10: np.ndarray, levels):
     ax.contour(_km(grid.x), _km(grid.y), true_log10, levels=lv, colors="0.45", linewidths=0.8, linestyles="--")
 
 
-def _colourbar(fig, ax, im):
-    cb = fig.colorbar(im, ax=ax, shrink=0.85)
+def _colourbar(fig, im, rect=None, ax=None):
+    """The colour bar of ``im``: in the figure rectangle ``rect`` (left, bottom, width, height), or
+    beside ``ax`` (laid out by the figure's layout engine)."""
+    cb = fig.colorbar(im, cax=fig.add_axes(rect)) if rect is not None else fig.colorbar(im, ax=ax, shrink=0.85)
     cb.set_label("log10 concentration [kg/m³]")
+
+
+# Fixed layouts (figure fractions: left, bottom, width, height): the places matplotlib's constrained
+# layout gives the paper scenario's figures, without its cost (text extents of every tick, per figure).
+SNAPSHOT_AXES = ((0.0994, 0.0877, 0.7305, 0.8657),)
+SNAPSHOT_COLOURBAR = (0.8827, 0.1526, 0.031, 0.7359)
+COMPARISON_AXES = ((0.0575, 0.0923, 0.376, 0.8616), (0.5051, 0.0923, 0.376, 0.8616))
+COMPARISON_COLOURBAR = (0.9307, 0.1569, 0.016, 0.7324)
+THREE_ROWS = tuple((0.0, b, 0.0, 0.2966) for b in (0.6966, 0.3773, 0.0631))  # left, width per figure
+
+
+def _place(axes, rects, left=None, width=None) -> None:
+    """Put ``axes`` at the fixed ``rects`` (with ``left``/``width`` overriding each rect's)."""
+    for ax, (x, y, w, h) in zip(np.ravel(axes), rects):
+        ax.set_position((x if left is None else left, y, w if width is None else width, h))
 
 
 def snapshot(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels, tracks, samples, title: str,
@@ -62,7 +79,8 @@ def snapshot(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels,
 
     ``tracks``: list per vehicle of (k, 2) positions, m. ``samples``: list per vehicle of (k, 2).
     """
-    fig, ax = plt.subplots(figsize=(6.4, 5.4), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(6.4, 5.4))
+    _place([ax], SNAPSHOT_AXES)
     im = draw_field(ax, grid, rec_log10, floor_log10, levels)
     draw_true_contours(ax, grid, true_log10, levels)
     for v, (trk, smp) in enumerate(zip(tracks, samples)):
@@ -76,7 +94,7 @@ def snapshot(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels,
     ax.set_title(title)
     if any(len(smp) for smp in samples):
         ax.legend(loc="upper left", fontsize=7, markerscale=2)
-    _colourbar(fig, ax, im)
+    _colourbar(fig, im, SNAPSHOT_COLOURBAR)
     fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
@@ -84,12 +102,13 @@ def snapshot(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels,
 
 def comparison(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels) -> Path:
     """Fig. 3(d): the final reconstruction beside the true plume."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
+    _place(axes, COMPARISON_AXES)
     for ax, field, title in zip(axes, (rec_log10, true_log10), ("reconstruction (linear interpolation)", "true plume")):
         im = draw_field(ax, grid, field, floor_log10, levels)
         ax.set_title(title)
     draw_true_contours(axes[0], grid, true_log10, levels)
-    _colourbar(fig, axes, im)
+    _colourbar(fig, im, COMPARISON_COLOURBAR)
     fig.savefig(path, dpi=150)
     plt.close(fig)
     return path
@@ -97,7 +116,8 @@ def comparison(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, level
 
 def timeseries(path: Path, times_s, f1_by_level: dict, step_times_s, min_pair_m, max_pair_m, d_col, d_com) -> Path:
     """Metrics over time: F1 per level, minimum pair distance, maximum pair distance vs d_com."""
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    _place(axes, THREE_ROWS, left=0.0973, width=0.8967)
     hours = np.asarray(times_s, dtype=float) / 3600
     for i, (level, f1) in enumerate(f1_by_level.items()):
         axes[0].plot(hours, f1, LEVEL_STYLES[i % len(LEVEL_STYLES)], marker="o", ms=3, label=f"{level:.0e} kg/m³")
@@ -173,7 +193,7 @@ def animate(path: Path, grid: Grid, true_log10, floor_log10, levels, traj_time_s
             for a in axes for v in range(n)]
     goals = [ax.plot([], [], "x", ms=6, color=colour_of(v))[0] for v in range(n)]
     axes[0].legend(loc="upper left", fontsize=7)
-    _colourbar(fig, axes, images[0])
+    _colourbar(fig, images[0], ax=axes)
     title = fig.suptitle("")
     ks = np.unique(np.linspace(0, len(traj_time_s) - 1, frames).astype(int))
     path, writer = movie_writer(path, fps)
@@ -209,7 +229,8 @@ def f1_over_time(path: Path, rows: list[dict], levels, settle_h: float) -> Path:
     (``metrics_over_time.csv`` rows): the map at t against the truth at t. The times a level is
     absent from the truth are marked on the F1 axis (x), not drawn as F1 = 0; the areas show the
     map following a shrinking plume down (truth solid, map dashed)."""
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    _place(axes, THREE_ROWS, left=0.111, width=0.8831)
     for i, level in enumerate(levels):
         mine = [r for r in rows if r["level_kg_m3"] == float(level)]
         h = np.array([r["time_s"] for r in mine]) / 3600
