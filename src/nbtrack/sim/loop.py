@@ -471,7 +471,8 @@ def _evaluate(mission: Mission, out: Path | None) -> Result:
         values["plans"] = dict(mission.pilot.plans.counts)
     if rec.done < scn.steps:
         values["stopped_at_step"] = int(rec.done)
-    result = Result(scn, end, rec, values, reconstruction_log10=final, over_time=over_time, plume=fld)
+    result = Result(scn, end, rec, values, reconstruction_log10=final, over_time=over_time, plume=fld,
+                    snapshot_maps=mission.timeline.kept)
     if out is not None:
         result.out = write_folder(out, result)
         write_faults(out / "faults.json", rec)

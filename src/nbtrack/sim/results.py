@@ -32,6 +32,9 @@ class Result:
     #: Rows of ``metrics_over_time.csv`` (:data:`nbtrack.metrics.TIME_COLUMNS`), the end included.
     over_time: list = field(default_factory=list, repr=False)
     plume: object | None = field(default=None, repr=False)
+    #: The maps (log10 kg/m^3) already made at snapshot times before the end (s -> field):
+    #: :attr:`nbtrack.sim.timeline.Timeline.kept`; the figures remake the others.
+    snapshot_maps: dict = field(default_factory=dict, repr=False)
 
     @property
     def flown(self):
@@ -158,7 +161,8 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, t
         k = int(round(t / dt))
         tracks = [rec.trajectory[:k, v, :2] for v in range(rec.n_vehicles)]
         samples = [xy[(vehicle_col == v) & (time_col <= t)] for v in range(rec.n_vehicles)]
-        field_t = final if t == t_end else reconstruction_at(rec, fld, t, scn)
+        field_t = final if t == t_end else result.snapshot_maps[t] if t in result.snapshot_maps \
+            else reconstruction_at(rec, fld, t, scn)
         truth_t = truth if t == t_end else truth_at(scn, result.flown, t).log10(scn.sampling.floor)
         plots.snapshot(figs / f"fig3{letter}_{t / 3600:.1f}h.png", fld.grid, truth_t, field_t, floor_l, scn.levels,
                        tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)")

@@ -45,6 +45,10 @@ class Timeline:
         self.scenario, self.field = scn, fld
         self.interval = float(scn.output.metrics_interval)
         self._truth: tuple[object, np.ndarray, dict] | None = None  # (frame, log10 field, level -> contour)
+        self._keep = {float(h) * 3600.0 for h in scn.output.snapshot_hours}
+        #: The maps made at the snapshot times (``output.snapshot_hours``, s -> log10 field), so the
+        #: figures at the end reuse them (only those made in this process: a resumed run remakes the rest).
+        self.kept: dict[float, np.ndarray] = {}
 
     def due(self, t_s: float) -> bool:
         """True when ``t_s`` (> 0) is a multiple of ``output.metrics_interval``."""
@@ -72,6 +76,8 @@ class Timeline:
         s = self.samples(rec)
         if estimate_log10 is None:
             estimate_log10 = self.reconstruction(s, t_s, grid)
+        if float(t_s) in self._keep:
+            self.kept[float(t_s)] = estimate_log10
         used = metrics.alive_samples(t_s, s["t"], sp.noise_variance, sp.process_noise)
         xy = np.column_stack([s["x"][used], s["y"][used]])
         age = t_s - s["t"][used]
