@@ -206,7 +206,7 @@ class Mission:
     def step(self) -> None:
         """Advance the mission by one sample time (the vehicle step of :func:`~nbtrack.sim.vehicle.team_step`)."""
         rec, k = self.record, self.k
-        if k and k % self.scenario.control.cold_start_steps == 0:
+        if k and self.at_cold_start:
             self.pilot.cold_start()  # warm state is a function of the step index (checkpoints resume exactly)
         self._lose_vehicles()
         rec.reserve(k + 1)

@@ -181,12 +181,13 @@ class MPCPilot:
     def fly(self, states: np.ndarray, targets: np.ndarray, alive: np.ndarray) -> Flight:
         n = states.shape[0]
         seen = states if alive.all() else np.where(alive[:, None], states, [np.inf, np.inf, 0.0, 0.0])
-        inputs, solves = np.zeros((n, 2)), []
         if self.plans is not None:
             inputs, solves = self.plans.fly(states, seen, targets, alive)
-        for v in np.flatnonzero(alive) if self.plans is None else ():
-            inputs[v], info = self.mpc.control(int(v), seen, targets)
-            solves.append((int(v), info))
+        else:
+            inputs, solves = np.zeros((n, 2)), []
+            for v in np.flatnonzero(alive):
+                inputs[v], info = self.mpc.control(int(v), seen, targets)
+                solves.append((int(v), info))
         moved = plant.step(states, inputs, self.sample_time)
         moved[~alive] = states[~alive]
         return Flight(moved, inputs, solves)
