@@ -10,8 +10,8 @@ Functions take plain arrays (positions in m, fields in log10 kg/m^3) and write a
 
 from .campaign import campaign_boxes, campaign_f1_time
 from .field import plot_field
-from .mission import animate, colour_of, comparison, draw_field, draw_true_contours, f1_over_time, snapshot, timeseries
+from .mission import animate, centres_km, colour_of, comparison, draw_field, draw_true_contours, f1_over_time, snapshot, timeseries
 from .tracks import tracks
 
-__all__ = ["campaign_boxes", "campaign_f1_time", "animate", "colour_of", "comparison", "draw_field", "draw_true_contours", "f1_over_time", "plot_field", "snapshot",
+__all__ = ["campaign_boxes", "campaign_f1_time", "animate", "centres_km", "colour_of", "comparison", "draw_field", "draw_true_contours", "f1_over_time", "plot_field", "snapshot",
            "timeseries", "tracks"]

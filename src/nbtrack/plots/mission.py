@@ -6,6 +6,7 @@ any results folder; axes are labelled in km and kg/m^3 as in the paper.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import matplotlib
@@ -30,25 +31,81 @@ def _km(a):
     return np.asarray(a, dtype=float) / 1000.0
 
 
-def draw_field(ax, grid: Grid, field_log10: np.ndarray, floor_log10: float, levels, vmin=None):
-    """Log-scale image of a field with its level contours; returns the image (for a colour bar)."""
+#: Resolution of the run's figures (dots per inch).
+DPI = 150
+
+
+def image_pixels(ax, dpi: float) -> tuple[tuple[np.ndarray, tuple[float, float]], ...]:
+    """The whole pixels an image filling the axes ``ax`` is drawn into when its figure is saved at
+    ``dpi`` (after the aspect adjustment; matplotlib rounds an image's box to whole pixels, half up
+    in x and half down in y): per axis, x then y, the pixel centres and the block's two edges, as
+    fractions of the axes' span (0 at its left or bottom, 1 at its right or top)."""
+    ax.apply_aspect()
+    box = ax.get_position()
+    width_in, height_in = ax.figure.get_size_inches()
+    out = []
+    for lo, hi, first, last in ((box.x0 * width_in * dpi, box.x1 * width_in * dpi, math.floor(box.x0 * width_in * dpi + 0.5),
+                                 math.floor(box.x1 * width_in * dpi + 0.5 + 1e-8)),
+                                (box.y0 * height_in * dpi, box.y1 * height_in * dpi,
+                                 math.ceil(box.y0 * height_in * dpi - 0.5 - 1e-8), math.ceil(box.y1 * height_in * dpi - 0.5))):
+        span = hi - lo
+        out.append(((np.arange(first, last) + 0.5 - lo) / span, ((first - lo) / span, (last - lo) / span)))
+    return tuple(out)
+
+
+def reduced(field: np.ndarray, extent, pixels) -> tuple[np.ndarray, list[float]]:
+    """``field`` (rows, columns of cells over ``extent`` = (left, right, bottom, top)) as a raster of
+    the ``pixels`` of :func:`image_pixels`, and that raster's extent: at each pixel centre, the cell
+    matplotlib's nearest resampling picks (the cell under the centre, at Agg's 1/256 pixel
+    precision). A dimension with no more cells than pixels is kept whole, over ``extent``."""
+    picks, ext = [], []
+    for n, (lo, hi), (centres, edges) in zip(field.shape[::-1], (extent[:2], extent[2:]), pixels):
+        if len(centres) >= n:
+            picks.append(np.arange(n))
+            ext += [lo, hi]
+            continue
+        picks.append(np.minimum(np.floor(np.floor(centres * n * 256 + 0.5) / 256), n - 1).astype(np.intp))
+        ext += [lo + edges[0] * (hi - lo), lo + edges[1] * (hi - lo)]
+    return field[np.ix_(picks[1], picks[0])], ext
+
+
+def centres_km(grid: Grid) -> tuple[np.ndarray, np.ndarray]:
+    """The cell centres of ``grid`` as two (ny, nx) arrays x, y in km (``np.meshgrid``, as a contour
+    of the 1-D centres makes them): made once, they serve every contour of fields on that grid."""
+    return tuple(np.meshgrid(_km(grid.x), _km(grid.y)))
+
+
+def draw_field(ax, grid: Grid, field_log10: np.ndarray, floor_log10: float, levels, vmin=None, dpi=None,
+               centres=None):
+    """Log-scale image of a field with its level contours; returns the image (for a colour bar).
+
+    With ``dpi`` (the resolution the figure will be saved at), the image is the field
+    :func:`reduced` to the pixels the axes cover (:func:`image_pixels`), so drawing it resamples no
+    more cells than there are pixels; the contours are traced on the whole field either way, at
+    ``centres`` (:func:`centres_km`; default: made here). The view is the grid's extent."""
     lv = np.log10(np.asarray(levels, dtype=float))
     vmin = float(lv.min() - 2) if vmin is None else vmin
-    shown = np.ma.masked_less_equal(field_log10, max(floor_log10, vmin - 1))
     ext = [_km(e) for e in grid.extent]
-    im = ax.imshow(shown, origin="lower", extent=ext, cmap="YlOrRd", vmin=vmin, vmax=float(lv.max() + 1),
-                   interpolation="nearest")
-    ax.contour(_km(grid.x), _km(grid.y), field_log10, levels=np.sort(lv), colors="k", linewidths=0.9)
+    ax.set_xlim(ext[0], ext[1])
+    ax.set_ylim(ext[2], ext[3])
+    ax.set_aspect("equal")
+    image, box = (field_log10, ext) if dpi is None else reduced(field_log10, ext, image_pixels(ax, dpi))
+    shown = np.ma.masked_less_equal(image, max(floor_log10, vmin - 1))
+    # Nearest cell per pixel, coloured after resampling ("data" stage): the same pixels as colouring
+    # every cell first (matplotlib's "auto" choice when cells are smaller than 3 pixels), without
+    # an RGBA copy of the whole image (issue 19).
+    im = ax.imshow(shown, origin="lower", extent=box, cmap="YlOrRd", vmin=vmin, vmax=float(lv.max() + 1),
+                   interpolation="nearest", interpolation_stage="data")
+    ax.contour(*(centres or centres_km(grid)), field_log10, levels=np.sort(lv), colors="k", linewidths=0.9)
     ax.set_xlabel("x [km]")
     ax.set_ylabel("y [km]")
-    ax.set_aspect("equal")
     return im
 
 
-def draw_true_contours(ax, grid: Grid, true_log10: np.ndarray, levels):
-    """The true level contours, dashed grey, for comparison."""
+def draw_true_contours(ax, grid: Grid, true_log10: np.ndarray, levels, centres=None):
+    """The true level contours, dashed grey, for comparison (at ``centres``, as in :func:`draw_field`)."""
     lv = np.sort(np.log10(np.asarray(levels, dtype=float)))
-    ax.contour(_km(grid.x), _km(grid.y), true_log10, levels=lv, colors="0.45", linewidths=0.8, linestyles="--")
+    ax.contour(*(centres or centres_km(grid)), true_log10, levels=lv, colors="0.45", linewidths=0.8, linestyles="--")
 
 
 def _colourbar(fig, im, rect=None, ax=None):
@@ -74,15 +131,17 @@ def _place(axes, rects, left=None, width=None) -> None:
 
 
 def snapshot(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels, tracks, samples, title: str,
-             every: int = 5) -> Path:
+             every: int = 5, centres=None) -> Path:
     """Fig. 3(a)-(c): trajectories, every ``every``-th sampling point and the interpolated field.
 
     ``tracks``: list per vehicle of (k, 2) positions, m. ``samples``: list per vehicle of (k, 2).
+    ``centres``: the grid's :func:`centres_km`, when several figures share them.
     """
+    centres = centres or centres_km(grid)
     fig, ax = plt.subplots(figsize=(6.4, 5.4))
     _place([ax], SNAPSHOT_AXES)
-    im = draw_field(ax, grid, rec_log10, floor_log10, levels)
-    draw_true_contours(ax, grid, true_log10, levels)
+    im = draw_field(ax, grid, rec_log10, floor_log10, levels, dpi=DPI, centres=centres)
+    draw_true_contours(ax, grid, true_log10, levels, centres)
     for v, (trk, smp) in enumerate(zip(tracks, samples)):
         if len(trk):
             ax.plot(_km(trk[:, 0]), _km(trk[:, 1]), color=colour_of(v), lw=0.5, alpha=0.8)
@@ -95,21 +154,22 @@ def snapshot(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels,
     if any(len(smp) for smp in samples):
         ax.legend(loc="upper left", fontsize=7, markerscale=2)
     _colourbar(fig, im, SNAPSHOT_COLOURBAR)
-    fig.savefig(path, dpi=150)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
 
-def comparison(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels) -> Path:
-    """Fig. 3(d): the final reconstruction beside the true plume."""
+def comparison(path: Path, grid: Grid, true_log10, rec_log10, floor_log10, levels, centres=None) -> Path:
+    """Fig. 3(d): the final reconstruction beside the true plume (``centres`` as in :func:`snapshot`)."""
+    centres = centres or centres_km(grid)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
     _place(axes, COMPARISON_AXES)
     for ax, field, title in zip(axes, (rec_log10, true_log10), ("reconstruction (linear interpolation)", "true plume")):
-        im = draw_field(ax, grid, field, floor_log10, levels)
+        im = draw_field(ax, grid, field, floor_log10, levels, dpi=DPI, centres=centres)
         ax.set_title(title)
-    draw_true_contours(axes[0], grid, true_log10, levels)
+    draw_true_contours(axes[0], grid, true_log10, levels, centres)
     _colourbar(fig, im, COMPARISON_COLOURBAR)
-    fig.savefig(path, dpi=150)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
@@ -135,7 +195,7 @@ def timeseries(path: Path, times_s, f1_by_level: dict, step_times_s, min_pair_m,
     axes[2].set_ylabel("max pair distance [m]")
     axes[2].set_xlabel("time [h]")
     axes[2].legend(fontsize=8)
-    fig.savefig(path, dpi=150)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
@@ -258,6 +318,6 @@ def f1_over_time(path: Path, rows: list[dict], levels, settle_h: float) -> Path:
     if np.any(a > 0):
         axes[2].set_yscale("log")
     axes[2].set_xlabel("time [h]")
-    fig.savefig(path, dpi=150)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path

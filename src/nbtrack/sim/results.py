@@ -157,6 +157,7 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, t
     vehicle_col = rec.sample_array("vehicle") if rec.samples else np.empty(0)
     time_col = rec.sample_array("time_s") if rec.samples else np.empty(0)
     xy = np.column_stack([rec.sample_array("x_m"), rec.sample_array("y_m")]) if rec.samples else np.empty((0, 2))
+    centres = plots.centres_km(fld.grid)  # one mesh for every contour below
     for letter, t in zip("abc", snaps[-3:] if len(snaps) > 3 else snaps):
         k = int(round(t / dt))
         tracks = [rec.trajectory[:k, v, :2] for v in range(rec.n_vehicles)]
@@ -165,8 +166,8 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, t
             else reconstruction_at(rec, fld, t, scn)
         truth_t = truth if t == t_end else truth_at(scn, result.flown, t).log10(scn.sampling.floor)
         plots.snapshot(figs / f"fig3{letter}_{t / 3600:.1f}h.png", fld.grid, truth_t, field_t, floor_l, scn.levels,
-                       tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)")
-    plots.comparison(figs / "fig3d_reconstruction.png", fld.grid, truth, final, floor_l, scn.levels)
+                       tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)", centres=centres)
+    plots.comparison(figs / "fig3d_reconstruction.png", fld.grid, truth, final, floor_l, scn.levels, centres)
     steps = np.arange(rec.done) * dt
     plots.f1_over_time(figs / "f1_over_time.png", result.over_time, scn.levels, scn.output.settle_hours)
     plots.timeseries(figs / "metrics_over_time.png", times, f1, steps,
