@@ -20,7 +20,11 @@ floor (all from this one process), split by path. ``--levers`` adds, on the alon
 cost of each part of an alone solve (bare re-run, + reading the status and solution back, the
 controller's whole alone path) so each lever can be judged by what it can save at most, and the
 condensed formulation (:class:`~nbtrack.control.condensed.CondensedLP`) against the controller's
-uncondensed LP on the same calls.
+uncondensed LP on the same calls, HiGHS option sets, and DAQP (a dual active-set solver for
+embedded MPC, ``pip install -e '.[daqp]'``; skipped when it is not installed) on the same
+one-vehicle LP, warm-started from its previous working set, with its defaults and with tighter
+tolerances: time per whole solve against the controller's :class:`HighsSolver`, plans that differ
+once quantised, the objective's difference and DAQP's largest bound violation.
 """
 
 from __future__ import annotations
@@ -149,6 +153,8 @@ def condensed_lever(calls, alone: np.ndarray, params) -> tuple[np.ndarray, np.nd
 OPTION_LEVERS = {"presolve off": {"presolve": "off"}, "no scaling": {"simplex_scale_strategy": 0},
                  "no cost perturbation": {"dual_simplex_cost_perturbation_multiplier": 0.0},
                  "devex pricing": {"simplex_dual_edge_weight_strategy": 1},
+                 "Dantzig pricing": {"simplex_dual_edge_weight_strategy": 0},
+                 "steepest edge always": {"simplex_dual_edge_weight_strategy": 2},
                  "primal simplex": {"simplex_strategy": 4}}
 
 
@@ -179,6 +185,73 @@ def option_levers(calls, alone: np.ndarray, params) -> dict[str, tuple[np.ndarra
         ref = us if ref is None else ref
         out[name] = (np.array(t), sum(not np.array_equal(a, b) for a, b in zip(ref, us)))
     return out
+
+
+#: DAQP settings tried on the alone LP (``--levers``): its defaults, and tolerances tightened towards
+#: HiGHS's vertex (the tightest of a few tried on 474 calls that kept most solves successful)
+DAQP_LEVERS = {"DAQP defaults": {}, "DAQP tight": {"primal_tol": 1e-9, "eps_prox": 1e-6, "eta_prox": 1e-12}}
+
+
+def _daqp_lp(milp, x0: np.ndarray, settings: dict):
+    """DAQP's model of the one-vehicle LP ``milp`` with the initial state ``x0`` (H = 0: an LP,
+    DAQP's proximal regularisation; the first n bounds are the columns', then the rows'; equality
+    rows and the fixed x^0 columns as equality constraints), and its bounds (lower, upper)."""
+    import daqp
+
+    n, inf = milp.n_cols, 1e30  # DAQP's infinity
+    lower = np.clip(np.concatenate([milp.col_lb, milp.row_lb]), -inf, inf)
+    upper = np.clip(np.concatenate([milp.col_ub, milp.row_ub]), -inf, inf)
+    sense = np.zeros(n + milp.n_rows, dtype=np.int32)
+    sense[n:][milp.row_lb == milp.row_ub] = 5  # equality
+    sense[milp.x_cols[0]] = 5
+    lower[milp.x_cols[0]] = upper[milp.x_cols[0]] = x0
+    model = daqp.Model()
+    model.setup(np.zeros((n, n)), np.ascontiguousarray(milp.c, dtype=float), milp.A.toarray(), upper, lower, sense)
+    if settings:
+        model.settings = {**model.settings, **settings}
+    return model, lower, upper
+
+
+def daqp_lever(calls, alone: np.ndarray, params, settings: dict) -> dict:
+    """Per alone call, a whole solve (bounds, solve, solution) of the vehicle's persistent one-vehicle
+    LP by HiGHS (:class:`HighsSolver`, as the controller) and by DAQP warm-started from its previous
+    working set (``settings`` over its defaults), alternating which goes first; the plans that
+    differ once quantised, DAQP's objective minus HiGHS's, its largest bound violation and its
+    failed solves."""
+    models = mpc_mod.Models.build(params, sizes=(1,), fast=False)
+    mod, p = models.model(1), params.control
+    milp, u0, x0c = mod.milp, mod.milp.u_cols[:, :2], mod.milp.x_cols[0]
+    highs, dq, out = {}, {}, {"highs": [], "daqp": [], "differ": 0, "dobj": [], "violation": [], "failed": 0}
+    for i, ((v, st, tg), is_alone) in enumerate(zip(calls, alone)):
+        if not is_alone:
+            continue
+        x0 = mod.initial_state(st[v][None], tg[v][None])
+        if v not in dq:
+            dq[v] = _daqp_lp(milp, x0, settings)
+            highs[v] = HighsSolver(milp, p.time_limit, p.mip_rel_gap)
+        model, lower, upper = dq[v]
+        lower[x0c] = upper[x0c] = x0
+        solves = {}
+        for name in ("highs", "daqp") if i % 2 else ("daqp", "highs"):
+            t0 = time.perf_counter()
+            if name == "highs":
+                res = highs[v].solve(x0)
+                solves[name] = res.x if res.has_solution else None, res.objective
+            else:
+                model.update(bupper=upper, blower=lower)
+                x, _, flag, _ = model.solve()
+                solves[name] = (np.array(x) if flag >= 1 else None), None
+            out[name].append(time.perf_counter() - t0)
+        (xh, obj), (xd, _) = solves["highs"], solves["daqp"]
+        if xd is None or xh is None:
+            out["failed"] += 1
+            continue
+        out["differ"] += not np.array_equal(mpc_mod.quantise(xh[u0]), mpc_mod.quantise(xd[u0]))
+        out["dobj"].append(float(milp.c @ xd + milp.offset) - obj)
+        ax = milp.A @ xd
+        out["violation"].append(max(np.max(lower - np.concatenate([xd, ax]), initial=0.0),
+                                    np.max(np.concatenate([xd, ax]) - upper, initial=0.0)))
+    return {k: np.array(v) if isinstance(v, list) else v for k, v in out.items()}
 
 
 def floor_of(calls, alone: np.ndarray, coupled_times: np.ndarray, params) -> np.ndarray:
@@ -291,6 +364,17 @@ def main() -> None:
         print("  alone calls, HiGHS options (bare hot re-run; plans differing from the defaults'):")
         for name, (t, changed) in option_levers(calls, alone, params).items():
             print(f"    {name:22}: {ms(t)}; {changed} plans differ")
+        if importlib.util.find_spec("daqp") is None:
+            print("  DAQP: not installed (pip install -e '.[daqp]'), skipped")
+        for name, settings in DAQP_LEVERS.items() if importlib.util.find_spec("daqp") else ():
+            r = daqp_lever(calls, alone, params, settings)
+            solved = len(r["dobj"])
+            print(f"  alone calls, {name} {settings or ''} (whole solves, alternating with HiGHS, same process):")
+            print(f"    {'HiGHS (controller LP)':22}: {ms(r['highs'])}")
+            print(f"    {'DAQP':22}: {ms(r['daqp'])}; ratio of medians {np.median(r['daqp']) / np.median(r['highs']):.3f}")
+            print(f"    plans that differ once quantised: {r['differ']} of {solved} solved ({r['failed']} DAQP failures); "
+                  f"objective DAQP - HiGHS: min {r['dobj'].min():.2e}, median |.| {np.median(np.abs(r['dobj'])):.2e}, "
+                  f"max {r['dobj'].max():.2e}; largest bound violation {r['violation'].max():.2e}")
     if args.baseline:
         tb, tt, differ = side_by_side(calls, args.baseline, n, cold)
         print(f"  side by side with {args.baseline} (alternating call by call, this process):")
