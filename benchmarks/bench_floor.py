@@ -46,6 +46,13 @@ from nbtrack.control.highs import HighsModel, HighsSolver
 from nbtrack.plume import default_plume
 
 
+#: The bare re-runs' HiGHS time limit (s): none. HiGHS compares its limit with the run time summed
+#: over all runs of an instance (:func:`nbtrack.control.highs.run_within`), so a bare ``run()`` under
+#: the controller's 1 s would stop at once with "time limit" after ~1 s of runs of one vehicle's
+#: model (a few thousand alone calls); the levers and the floor count such runs as not optimal.
+NO_LIMIT = float("inf")
+
+
 def record_mission(hours: float) -> tuple[dict, list[tuple[int, np.ndarray, np.ndarray]], int]:
     """Fly the default scenario; return its metrics, every controller call and cold-start period."""
     calls: list[tuple[int, np.ndarray, np.ndarray]] = []
@@ -110,7 +117,7 @@ def alone_levers(calls, alone: np.ndarray, params) -> dict[str, np.ndarray]:
         for (v, st, tg), is_alone in zip(calls, alone):
             if not is_alone:
                 continue
-            lp = lps.setdefault(v, HighsModel(milp, time_limit_s=p.time_limit, mip_rel_gap=p.mip_rel_gap))
+            lp = lps.setdefault(v, HighsModel(milp, time_limit_s=NO_LIMIT, mip_rel_gap=p.mip_rel_gap))
             x0 = np.concatenate([st[v], tg[v]])
             h = lp._h
             t0 = time.perf_counter()
@@ -123,6 +130,8 @@ def alone_levers(calls, alone: np.ndarray, params) -> dict[str, np.ndarray]:
                 np.array(h.getSolution().col_value)
             out[name][j] = time.perf_counter() - t0
             j += 1
+            if lp.status() != "optimal":
+                raise RuntimeError(f"{name}: an alone LP re-run ended {lp.status()}")
     return out
 
 
@@ -172,7 +181,7 @@ def option_levers(calls, alone: np.ndarray, params) -> dict[str, tuple[np.ndarra
             if not is_alone:
                 continue
             if v not in lps:
-                lps[v] = HighsModel(mod.milp, time_limit_s=p.time_limit, mip_rel_gap=p.mip_rel_gap)
+                lps[v] = HighsModel(mod.milp, time_limit_s=NO_LIMIT, mip_rel_gap=p.mip_rel_gap)
                 for key, value in opts.items():
                     lps[v]._h.setOptionValue(key, value)
             h = lps[v]._h
@@ -181,6 +190,8 @@ def option_levers(calls, alone: np.ndarray, params) -> dict[str, tuple[np.ndarra
             h.changeColsBounds(len(x0c), x0c, x0, x0)
             h.run()
             t.append(time.perf_counter() - t0)
+            if lps[v].status() != "optimal":
+                raise RuntimeError(f"{name}: an alone LP re-run ended {lps[v].status()}")
             us.append(mpc_mod.quantise(np.array(h.getSolution().col_value)[u0]))
         ref = us if ref is None else ref
         out[name] = (np.array(t), sum(not np.array_equal(a, b) for a, b in zip(ref, us)))
@@ -264,12 +275,14 @@ def floor_of(calls, alone: np.ndarray, coupled_times: np.ndarray, params) -> np.
     for i, (v, st, tg) in enumerate(calls):
         if not alone[i]:
             continue
-        lp = lps.setdefault(v, HighsModel(milp, time_limit_s=p.time_limit, mip_rel_gap=p.mip_rel_gap))
+        lp = lps.setdefault(v, HighsModel(milp, time_limit_s=NO_LIMIT, mip_rel_gap=p.mip_rel_gap))
         x0 = np.concatenate([st[v], tg[v]])
         t0 = time.perf_counter()
         lp._h.changeColsBounds(len(x0c), x0c, x0, x0)
         lp._h.run()
         out[i] = time.perf_counter() - t0
+        if lp.status() != "optimal":
+            raise RuntimeError(f"the floor's re-run of call {i} ended {lp.status()}")
     return out
 
 
