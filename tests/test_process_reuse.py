@@ -52,3 +52,12 @@ def test_the_worker_function_gives_the_same_row_after_other_runs(tmp_path):
     varying = {"campaign_wall_s", "wall_s", "realtime_factor"}
     assert {k: v for k, v in row1.items() if k not in varying and "ms" not in k} == \
         {k: v for k, v in row2.items() if k not in varying and "ms" not in k}
+
+
+def test_runs_share_one_read_only_default_plume():
+    scn = _scenario(1, "paper")
+    first, second = sim.loop.load_field(scn), sim.loop.load_field(scn)
+    assert first is second
+    assert not first.values.flags.writeable
+    made = default_plume()
+    assert made is not first and (made.values == first.values).all() and made.grid == first.grid

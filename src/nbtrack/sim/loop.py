@@ -63,13 +63,21 @@ def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.triu_indices(n, k=1)
 
 
+@lru_cache(maxsize=1)
+def _shared_default_plume() -> Field:
+    """The embedded default plume, made once per process (0.4-1.7 s on the 2-core machine): a
+    :class:`Field` is immutable (frozen, read-only values), so the runs of a campaign's worker share
+    it as they share :meth:`~nbtrack.control.formulation.Models.shared` (issue 19)."""
+    return default_plume()
+
+
 def load_field(scn: Scenario, plume: str | Path | None = None):
     """The field a scenario flies in (a :class:`~nbtrack.plume.PlumeField`): ``plume`` if given, else
     the scenario's (``"default"``: the steady plume; ``"puff"``: the puff model of ``scn.puff``;
     ``"family:SEED"``: :func:`nbtrack.plume.family`)."""
     source = str(plume) if plume is not None else scn.plume
     if source == "default":
-        return default_plume()
+        return _shared_default_plume()
     if source == "puff":
         return PuffField(scn.puff or Puff())
     seed = family_seed(source)
