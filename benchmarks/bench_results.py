@@ -69,15 +69,18 @@ def _timed(spent: dict):
             setattr(mod, name, fn)
 
 
-def _fresh(src: Path, hours: float, repeats: int) -> tuple[list[float], str]:
+def _fresh(src: Path, hours: float, repeats: int) -> tuple[list[float], str, list[str]]:
     """The write times (s) of one fresh process running this benchmark on the package in ``src``,
-    and the load before it."""
+    the load before it, and each write's three largest parts."""
     load = _load()
     cmd = [sys.executable, __file__, "--hours", f"{hours:g}", "--repeats", str(repeats)]
     out = subprocess.run(cmd, env={**os.environ, "PYTHONPATH": str(src)}, capture_output=True, text=True,
                          check=True).stdout
-    line = next(ln for ln in out.splitlines() if ln.startswith("write_folder s per write: "))
-    return [float(v) for v in line.split(": ", 1)[1].split(", ")], load
+    lines = out.splitlines()
+    line = next(ln for ln in lines if ln.startswith("write_folder s per write: "))
+    starts = [i for i, ln in enumerate(lines) if ln.startswith("write_folder #")]
+    parts = [", ".join(" ".join(ln.split()) for ln in lines[i + 1:i + 4]) for i in starts]
+    return [float(v) for v in line.split(": ", 1)[1].split(", ")], load, parts
 
 
 def paired(baseline: Path, hours: float, repeats: int, pairs: int) -> None:
@@ -87,10 +90,12 @@ def paired(baseline: Path, hours: float, repeats: int, pairs: int) -> None:
     times: dict[str, list[list[float]]] = {"baseline": [], "this": []}
     for i in range(pairs):
         for name in ("baseline", "this") if i % 2 == 0 else ("this", "baseline"):
-            writes, load = _fresh(versions[name], hours, repeats)
+            writes, load, parts = _fresh(versions[name], hours, repeats)
             times[name].append(writes)
             print(f"pair {i + 1} {name:8s}: " + ", ".join(f"{t:.2f}" for t in writes) + f" s  [load {load}]",
                   flush=True)
+            for w, largest in enumerate(parts):
+                print(f"    write #{w + 1}, largest parts: {largest}")
     for w in range(repeats):
         base = [t[w] for t in times["baseline"]]
         this = [t[w] for t in times["this"]]
