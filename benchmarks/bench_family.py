@@ -1,12 +1,12 @@
 """Issue 20: a level follower on the plume family -- one vehicle per level, from the faint tail.
 
     python benchmarks/bench_family.py --seeds 0-49                       # tuning seeds (the default)
-    python benchmarks/bench_family.py --seeds 1000-1099 --final --coverage-hours 6.5 --out DIR
+    python benchmarks/bench_family.py --seeds 1100-1199 --final --coverage-hours 6.5 --out DIR
 
 Each plume is ``nbtrack.plume.family(seed)``; each level is flown by one vehicle with the
 ``nbtrack ablate`` harness (:func:`nbtrack.sim.harness.fly`: the mission's vehicle step, a
 straight-line pilot) from the family's start (in the plume's faint tail, 2-4 decades below
-1e-7), with the harness's seeding (flight seed = plume seed). Per level it prints the share of
+1e-7, 1-2.5 km from the 1e-5 region), with the harness's seeding (flight seed = plume seed). Per level it prints the share of
 plumes meeting the goal (whole-flight on-level share >= 0.90 over ``--hours``), the median and
 worst on-level share, the on-level share after the first reach, the first-reach time, the share
 of plumes where the level was reached, and the contour coverage (share of the true contour within
@@ -14,8 +14,10 @@ of plumes where the level was reached, and the contour coverage (share of the tr
 The 2 h figures of a longer flight are its first 2 h (the flight does not know its length),
 so one flight per plume and level gives both. Per class of plume, the share meeting the goal.
 
-Protocol: seeds 0-49 are for tuning; the held-out seeds 1000-1199 are refused unless
-``--final`` (evaluated once per change of the default, never looked at while tuning).
+Protocol: seeds 0-49 are for tuning; the held-out seeds 1100-1199 are refused unless
+``--final`` (evaluated once per change of the default, never looked at while tuning). Seeds
+1000-1099 were the held-out seeds of the first family (whose start was fixed at (500, 500) m),
+evaluated once and partly looked at; they count as tuning cases now (allowed without ``--final``).
 ``--workers`` processes (default 2) fly the plumes; results are ordered by seed, so a run is a
 function of its arguments. ``--out`` writes runs.csv, summary.json and the worst five plumes'
 tracks as pictures (worst = lowest on-level share of any level).
@@ -44,7 +46,9 @@ from nbtrack.sampling.track import Climb, make_track
 from nbtrack.sim.harness import HarnessConfig, fly
 
 TUNING = range(0, 50)
-HELD_OUT = range(1000, 1200)
+#: The first family's held-out seeds, evaluated once and partly looked at: tuning cases now.
+SPENT = range(1000, 1100)
+HELD_OUT = range(1100, 1200)
 #: The goal per plume and level: whole-flight on-level share.
 GOAL = 0.90
 
@@ -59,14 +63,15 @@ def seed_list(text: str) -> list[int]:
 
 
 def check_protocol(seeds: list[int], final: bool) -> None:
-    """Tuning seeds only, or held-out seeds only with ``final`` (InputError otherwise)."""
-    bad = [s for s in seeds if s not in TUNING and s not in HELD_OUT]
+    """Tuning seeds (0-49, or the spent 1000-1099), or held-out seeds with ``final`` (InputError otherwise)."""
+    bad = [s for s in seeds if s not in TUNING and s not in SPENT and s not in HELD_OUT]
     if bad:
-        raise InputError("--seeds", bad[:5], f"tuning seeds {TUNING.start}-{TUNING.stop - 1} or held-out "
-                         f"{HELD_OUT.start}-{HELD_OUT.stop - 1}")
+        raise InputError("--seeds", bad[:5], f"tuning seeds {TUNING.start}-{TUNING.stop - 1} (or "
+                         f"{SPENT.start}-{SPENT.stop - 1}) or held-out {HELD_OUT.start}-{HELD_OUT.stop - 1}")
     held = [s for s in seeds if s in HELD_OUT]
     if held and not final:
-        raise InputError("--seeds", held[:5], "tuning seeds 0-49 (held-out seeds need --final)")
+        raise InputError("--seeds", held[:5], f"tuning seeds {TUNING.start}-{TUNING.stop - 1} (held-out seeds "
+                         f"{HELD_OUT.start}-{HELD_OUT.stop - 1} need --final)")
 
 
 def make(sampler: str, params, climb: dict | None):
@@ -202,7 +207,7 @@ def write_out(out: Path, rows: list[dict], table: list[dict], levels) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-49")
-    ap.add_argument("--final", action="store_true", help="allow the held-out seeds 1000-1199")
+    ap.add_argument("--final", action="store_true", help="allow the held-out seeds 1100-1199")
     ap.add_argument("--sampler", default="track")
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--coverage-hours", type=float, default=0.0, help="also the coverage after this long (6.5)")

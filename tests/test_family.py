@@ -30,6 +30,27 @@ def test_every_member_closed_with_its_start_in_the_faint_tail(members):
         assert f"family seed {m.seed}" in m.field.description and m.record["rejections"] >= 0
 
 
+def test_every_start_is_a_bounded_distance_from_every_level_and_the_mission_start_is_outside(members):
+    from nbtrack.plume.family import MISSION_START_AREA, START_MARGIN_M
+
+    lo, hi = FamilyRanges().start_distance_m
+    for m in members:
+        x, y = m.record["start"]
+        d = [lv["start_distance_m"] for lv in m.record["levels"]]
+        assert lo <= d[-1] <= hi and all(a <= d[-1] for a in d)  # the highest level's region is the farthest
+        assert all(dist > 0 for dist in d)  # outside the plume
+        g = m.field.grid
+        assert min(x - g.xmin, g.xmax - x, y - g.ymin, g.ymax - y) >= START_MARGIN_M
+        x0, x1, y0, y1 = MISSION_START_AREA
+        assert float(m.field.at(x0, y0)) < LEVELS[0] and float(m.field.at(x1, y1)) < LEVELS[0]
+        assert m.record["start_distance_range_m"] == [lo, hi]
+
+
+def test_a_tighter_start_distance_is_kept():
+    m = family(0, FamilyRanges(start_distance_m=(1500.0, 1800.0)))
+    assert 1500.0 <= m.record["levels"][-1]["start_distance_m"] <= 1800.0
+
+
 def test_the_classes_occur_and_meet_their_conditions(members):
     assert [m.klass for m in members] == list(CLASSES)
     by = {m.klass: m.record for m in members}
@@ -58,6 +79,8 @@ def test_bad_seed(seed):
 @pytest.mark.parametrize("kw, name", [({"strength": (5.0, 1.0)}, "strength"),
                                       ({"stabilities": "G"}, "stabilities"),
                                       ({"start_decades": (2.0, float("nan"))}, "start_decades"),
+                                      ({"start_distance_m": (-1.0, 2500.0)}, "start_distance_m"),
+                                      ({"wind_direction": (0.0, 400.0)}, "wind_direction"),
                                       ({"wind_speed": {"A": (1.0, 2.0)}}, "wind_speed")])
 def test_bad_ranges(kw, name):
     with pytest.raises(InputError, match=name):
@@ -98,3 +121,13 @@ def test_a_sweep_varies_family_plumes_generated_on_the_workers(tmp_path):
     specs = plan(load_sweep(f), tmp_path / "out")
     assert [s.scenario["plume"] for s in specs] == ["family:1", "family:2"]
     assert all(plume_bytes(s) is None for s in specs)
+
+
+def test_the_benchmark_refuses_held_out_seeds_without_final():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_family.py"
+    out = subprocess.run([sys.executable, str(bench), "--seeds", "1150"], capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0 and "--final" in out.stderr and "1100-1199" in out.stderr

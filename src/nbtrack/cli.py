@@ -82,7 +82,10 @@ def _cmd_plume(args: argparse.Namespace) -> int:
     elif args.family is not None:
         member = plume.family(args.family)
         fld, starts, source = member.field, plume.DEFAULT_START, (member.plume.source_x, member.plume.source_y)
-        print(f"family seed {member.seed}: class {member.klass}, {member.record['rejections']} draws rejected")
+        r = member.record
+        print(f"family seed {member.seed}: class {member.klass}, {r['rejections']} draws rejected; single-vehicle "
+              f"start ({r['start'][0]:g}, {r['start'][1]:g}) m, "
+              + " / ".join(f"{lv['start_distance_m']:.0f}" for lv in r["levels"]) + " m from the levels' regions")
     else:
         p = plume.DEFAULT_PLUME
         fld, starts, source = plume.default_plume(), plume.DEFAULT_START, (p.source_x, p.source_y)

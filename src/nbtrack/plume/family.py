@@ -5,9 +5,12 @@ Generator from the ranges of :class:`FamilyRanges` and keeps the first draw whos
 (:data:`LEVELS`, the paper's) are closed contours inside the work area
 (:attr:`~nbtrack.plume.field.LevelRegion.closed`) and that meets its *class*:
 
-- every plume's start (:data:`FAMILY_START`, the first UAV start of the default scenario) lies in
-  its faint tail, ``start_decades`` (2-4) decades below the lowest level: the wind direction is
-  solved for that (the plume is turned about its source until the start sees the drawn value);
+- every plume's start (``record["start"]``) lies in its faint tail, ``start_decades`` (2-4)
+  decades below the lowest level, and 1-2.5 km (``start_distance_m``) in a straight line
+  from the highest level's region (which lies inside the others, so at most 2.5 km from every
+  level's region): the start is drawn, uniformly among the cells at the drawn value that far from
+  the region and at least :data:`START_MARGIN_M` from the border (:func:`draw_start`); the
+  default scenario's start area (the mission's starts) lies below the lowest level;
 - the class is ``CLASSES[seed % 4]``, so any four consecutive seeds hold every class:
 
   ``narrow``  the highest level's region is 60-150 m wide (narrower than the +-90 m action area is
@@ -36,14 +39,19 @@ import numpy as np
 from ..errors import InputError
 from ..grid import Grid
 from .field import Field, LevelRegion
-from .gaussian import DEFAULT_GRID, DEFAULT_START, STABILITY_CLASSES, GaussianPlume
+from .gaussian import DEFAULT_GRID, DEFAULT_START_AREA, STABILITY_CLASSES, GaussianPlume
 
 #: The levels every family plume must close, kg m-3 (the paper's, Sec. IV-A).
 LEVELS = (1e-7, 1e-6, 1e-5)
 #: The named classes, drawn in turn: ``CLASSES[seed % len(CLASSES)]``.
 CLASSES = ("narrow", "long", "cliff", "broad")
-#: Where the family's start lies (m): the first UAV start of the default scenario.
-FAMILY_START = (float(DEFAULT_START[0][0]), float(DEFAULT_START[0][1]))
+#: The default scenario's start area (the mission's starts), which every member keeps below the
+#: lowest level: ``(xmin, xmax, ymin, ymax)``, m.
+MISSION_START_AREA = DEFAULT_START_AREA
+#: Smallest distance of the family's start from the work area's border, m.
+START_MARGIN_M = 200.0
+#: Band of a start cell's value about the drawn value, decades.
+START_BAND_DECADES = 0.02
 #: Prefix of a scenario's ``plume`` naming a family member: ``"family:SEED"``.
 SOURCE_PREFIX = "family:"
 #: Draws tried before the ranges count as unable to give a plume of the class.
@@ -75,9 +83,14 @@ class FamilyRanges:
     """What the family draws from (uniform unless said; a range per stability class for the wind).
 
     ``strength`` kg s-1 (log-uniform), ``source_height`` m, ``turn_rate`` deg per km (either
-    sign), ``source_x``/``source_y`` m, ``start_decades`` decades below the lowest level at the
-    start, ``stabilities`` the classes drawn (uniformly), ``wind_speed`` per class m s-1 (the
-    Pasquill-Gifford table's: strong winds are never very unstable or very stable).
+    sign), ``source_x``/``source_y`` m, ``wind_direction`` deg (where the wind comes from),
+    ``start_decades`` decades below the lowest level at the start, ``start_distance_m`` the
+    straight-line distance from the start to the highest level's region, m (issue 20's own case
+    started 2.3 km from its source; from 4-8 km, the first family's medians, the flight to the
+    level alone takes 6-11 % of a 2 h flight at 10 m/s; nearer than 1 km the start sits on the
+    source's edge rather than in a tail), ``stabilities`` the classes drawn
+    (uniformly), ``wind_speed`` per class m s-1 (the Pasquill-Gifford table's: strong winds are
+    never very unstable or very stable).
     """
 
     strength: tuple[float, float] = (0.05, 5.0)
@@ -85,7 +98,9 @@ class FamilyRanges:
     turn_rate: tuple[float, float] = (0.0, 6.0)
     source_x: tuple[float, float] = (1500.0, 8500.0)
     source_y: tuple[float, float] = (1500.0, 8500.0)
+    wind_direction: tuple[float, float] = (0.0, 360.0)
     start_decades: tuple[float, float] = (2.0, 4.0)
+    start_distance_m: tuple[float, float] = (1000.0, 2500.0)
     stabilities: str = "ABCDEF"
     wind_speed: dict = dc_field(default_factory=lambda: {
         "A": (1.0, 3.0), "B": (1.0, 5.0), "C": (2.0, 6.0), "D": (2.0, 8.0), "E": (2.0, 5.0), "F": (1.0, 3.0)})
@@ -98,7 +113,9 @@ class FamilyRanges:
         _pair("turn_rate", self.turn_rate, 0.0, 90.0)
         _pair("source_x", self.source_x)
         _pair("source_y", self.source_y)
+        _pair("wind_direction", self.wind_direction, 0.0, 360.0)
         _pair("start_decades", self.start_decades, 0.5, 10.0)
+        _pair("start_distance_m", self.start_distance_m, 0.0)
         s = str(self.stabilities).upper()
         if not s or any(c not in STABILITY_CLASSES for c in s):
             raise InputError("family.stabilities", self.stabilities, "one or more of the letters A-F")
@@ -137,31 +154,33 @@ def parse_source(source: str) -> int | None:
 
 
 def family(seed: int, ranges: FamilyRanges = FamilyRanges(), grid: Grid = DEFAULT_GRID,
-           start: tuple[float, float] = FAMILY_START, max_draws: int = MAX_DRAWS) -> FamilyPlume:
-    """The family's plume number ``seed`` (module doc): deterministic per seed, ranges, grid and start.
+           max_draws: int = MAX_DRAWS) -> FamilyPlume:
+    """The family's plume number ``seed`` (module doc): deterministic per seed, ranges and grid.
 
     Raises InputError for a bad seed or ranges, and when ``max_draws`` draws give no plume of the class.
     """
     seed = check_seed(seed)
     if not isinstance(ranges, FamilyRanges):
         raise InputError("family ranges", type(ranges).__name__, "an nbtrack.plume.family.FamilyRanges")
-    if not bool(grid.contains(*start)):
-        raise InputError("family start", start, "a point inside the work area")
     klass = CLASSES[seed % len(CLASSES)]
     rng = np.random.default_rng([seed, 20])
     coarse = Grid.from_extent(grid.xmin, grid.xmax, grid.ymin, grid.ymax, max(COARSE_CELL_M, grid.dx))
     for draw in range(max_draws):
-        plume, target = _draw(rng, ranges, klass, start)
-        if plume is None or not _coarse_ok(plume, coarse, klass):
+        plume, target = _draw(rng, ranges, klass)
+        if not _coarse_ok(plume, coarse, klass):
             continue
         fld = plume.field(grid)
+        start = draw_start(fld, math.log10(LEVELS[0]) - target, ranges.start_distance_m, rng)
+        if start is None:
+            continue
         measured = measure(fld, start)
         if _accepts(klass, plume, measured):
             record = {"seed": seed, "class": klass, "rejections": draw, **asdict(plume),
-                      "start": list(start), "start_decades_target": target, **measured}
+                      "start": list(start), "start_decades_target": target,
+                      "start_distance_range_m": list(ranges.start_distance_m), **measured}
             desc = (f"{plume.describe()}; family seed {seed}, class {klass}, {draw} draws rejected; "
                     f"start {start[0]:g}, {start[1]:g} m at {measured['start_decades']:.2f} decades below "
-                    f"{LEVELS[0]:g}")
+                    f"{LEVELS[0]:g}, {measured['levels'][-1]['start_distance_m']:.0f} m from {LEVELS[-1]:g}")
             return FamilyPlume(seed, klass, plume, Field(grid, fld.values, desc), record)
     raise InputError("family ranges", asdict(ranges),
                      f"ranges that give a closed '{klass}' plume within {max_draws} draws")
@@ -172,8 +191,8 @@ def family_field(seed: int) -> Field:
     return family(seed).field
 
 
-def _draw(rng: np.random.Generator, r: FamilyRanges, klass: str, start) -> tuple[GaussianPlume | None, float]:
-    """One draw of the parameters, the wind direction solved for the start's tail value (or None)."""
+def _draw(rng: np.random.Generator, r: FamilyRanges, klass: str) -> tuple[GaussianPlume, float]:
+    """One draw of the parameters and of the start's decades below the lowest level."""
     stability = str(r.stabilities).upper()[rng.integers(len(r.stabilities))]
     lo, hi = np.log(r.strength)
     strength = float(np.exp(rng.uniform(lo, hi)))
@@ -183,36 +202,39 @@ def _draw(rng: np.random.Generator, r: FamilyRanges, klass: str, start) -> tuple
     turn = float(rng.uniform(*r.turn_rate)) * (1.0 if rng.random() < 0.5 else -1.0)
     speed = float(rng.uniform(*r.wind_speed[stability]))
     sx, sy = float(rng.uniform(*r.source_x)), float(rng.uniform(*r.source_y))
+    direction = float(rng.uniform(*r.wind_direction)) % 360.0
     target = float(rng.uniform(*r.start_decades))
-    base = GaussianPlume(source_x=sx, source_y=sy, source_height=height, strength=strength, wind_speed=speed,
-                         wind_direction=0.0, turn_rate=turn, stability=stability)
-    direction = _direction_for(base, start, math.log10(LEVELS[0]) - target, rng)
-    if direction is None:
-        return None, target
     return GaussianPlume(source_x=sx, source_y=sy, source_height=height, strength=strength, wind_speed=speed,
                          wind_direction=direction, turn_rate=turn, stability=stability), target
 
 
-def _direction_for(base: GaussianPlume, start, log10_target: float, rng: np.random.Generator) -> float | None:
-    """A wind direction (deg) at which ``start`` sees ``10**log10_target`` kg m-3, one of the
-    crossings picked at random; None if the plume never brings that value there.
+def draw_start(fld: Field, log10_value: float, distance_m: tuple[float, float],
+               rng: np.random.Generator) -> tuple[float, float] | None:
+    """A cell centre (m) whose ``log10 c`` is within :data:`START_BAND_DECADES` of ``log10_value``,
+    ``distance_m`` (low, high) from the highest level's region and at least
+    :data:`START_MARGIN_M` from the border, picked uniformly; None where there is none, or where
+    the default scenario's start area (:data:`MISSION_START_AREA`) reaches the lowest level."""
+    from scipy import ndimage
 
-    Turning the wind clockwise by ``a`` is turning the point counter-clockwise by ``a`` about the
-    source, so one evaluation at every 0.1 deg finds the crossings.
-    """
-    a = np.deg2rad(np.arange(0.0, 360.0, 0.1))
-    dx, dy = start[0] - base.source_x, start[1] - base.source_y
-    px = base.source_x + dx * np.cos(a) - dy * np.sin(a)
-    py = base.source_y + dx * np.sin(a) + dy * np.cos(a)
-    with np.errstate(divide="ignore"):
-        v = np.log10(base.concentration(px, py)) - log10_target
-    s = np.sign(v)
-    cross = np.flatnonzero((s[:-1] * s[1:] < 0) & np.isfinite(v[:-1]) & np.isfinite(v[1:]))
-    if cross.size == 0:
+    g = fld.grid
+    x0, x1, y0, y1 = MISSION_START_AREA
+    ix = (g.x >= x0) & (g.x <= x1)
+    iy = (g.y >= y0) & (g.y <= y1)
+    if np.any(fld.values[np.ix_(iy, ix)] >= LEVELS[0]):
         return None
-    k = int(cross[rng.integers(cross.size)])
-    t = v[k] / (v[k] - v[k + 1])  # linear between the two angles
-    return float((np.rad2deg(a[k]) + 0.1 * t) % 360.0)
+    inner = fld.values >= LEVELS[-1]
+    if not inner.any():
+        return None
+    distance = ndimage.distance_transform_edt(~inner, sampling=g.dx)
+    xx, yy = np.meshgrid(g.x, g.y)
+    margin = np.minimum.reduce([xx - g.xmin, g.xmax - xx, yy - g.ymin, g.ymax - yy])
+    with np.errstate(divide="ignore"):
+        near = np.abs(np.log10(fld.values) - log10_value) <= START_BAND_DECADES
+    cells = np.flatnonzero(near & (distance >= distance_m[0]) & (distance <= distance_m[1]) & (margin >= START_MARGIN_M))
+    if cells.size == 0:
+        return None
+    k = int(cells[rng.integers(cells.size)])
+    return float(xx.flat[k]), float(yy.flat[k])
 
 
 def _coarse_ok(plume: GaussianPlume, coarse: Grid, klass: str) -> bool:
