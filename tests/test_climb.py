@@ -76,3 +76,45 @@ def test_momentum_keeps_the_direction_of_travel_uphill():
 def test_bad_climb_settings(kw):
     with pytest.raises(InputError, match="climb"):
         Climb(**kw)
+
+
+def corner_map(extra: int):
+    """Samples near the corner (0, 0) of a slope rising out across the bottom border and a little
+    along it (+x): log10 c = -10 + 2e-4 (0.1 x - 0.995 y)."""
+    m = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    pts = [(5.0 + dx, 5.0 + dy) for dx in (0, 90, 180) for dy in (0, 90, 180)][: 8 + extra] + [(5.0, 5.0)]
+    for t, (x, y) in enumerate(pts):
+        m.record(10.0 * t, x, y, -10.0 + 2e-4 * (0.1 * x - 0.995 * y))
+    return m
+
+
+@pytest.mark.parametrize("extra", [0, 1])  # both sides of the zigzag
+def test_at_the_border_the_climb_follows_the_border_up_the_slope_not_into_the_corner(extra):
+    climb, params = Climb(), make_sampler("track").params
+    prop = climb.select(corner_map(extra), climb.estimator(10.0), 5.0, 5.0, -7.0, params, np.random.default_rng(0))
+    assert prop is not None and prop.x >= 140.0 and prop.y <= 80.0  # a full step along the border (east), +-zigzag
+
+
+def test_where_the_slope_leaves_the_area_on_both_sides_the_climb_stops():
+    from nbtrack.sampling.track import along_border
+
+    assert along_border(GRID, 5.0, 5.0, -0.6, -0.8, 180.0) is None
+    assert along_border(GRID, 5.0, 500.0, -0.6, 0.8, 180.0) == (0.0, 1.0)
+    assert along_border(GRID, 500.0, 500.0, -0.6, 0.8, 180.0) == (-0.6, 0.8)
+
+
+def test_the_first_familys_corner_plume_is_reached():
+    """Plume 1051 of the first family: from (500, 500) m the tail's up-slope leads into the corner
+    (0, 0), then along the bottom border. Clamping the aim into the area held the vehicle in the
+    corner for the whole 2 h (on-level 0); following the border reaches 1e-7."""
+    from nbtrack.plume import GaussianPlume
+    from nbtrack.plume.gaussian import DEFAULT_GRID
+    from nbtrack.sim.harness import HarnessConfig, fly
+
+    plume = GaussianPlume(source_x=7636.746700770366, source_y=7022.6543245256735, source_height=21.346304203155075,
+                          strength=0.5984028286925888, wind_speed=1.2220453785598513,
+                          wind_direction=342.4872066799879, turn_rate=-5.274641234936951, stability="A")
+    config = HarnessConfig(hours=1.0, samplers=("track",), levels=(1e-7,))
+    f = fly(plume.field(DEFAULT_GRID), make_sampler("track-climb", config.sampling), 1e-7, (500.0, 500.0), 1051,
+            config, "tail")
+    assert f.on_level.any() and f.on_level.mean() >= 0.5

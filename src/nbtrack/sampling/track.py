@@ -135,6 +135,9 @@ CLIMB_ZIGZAG_DEG = 20.0
 CLIMB_MOMENTUM = 1.0
 CLIMB_MEMORY = 4
 CLIMB_REACH_SHARE = 0.7
+#: Smallest share of the climb's heading left along the border once the components that would
+#: leave the work area are removed; below it the slope leaves the area and the climb stops.
+CLIMB_BORDER_SHARE = 0.05
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
 
@@ -292,6 +295,14 @@ class Climb:
     estimate is closest to the level (eq. 16). Fewer, longer steps: fewer samples off the level.
     Once any sample of the map came within ``approach_decades`` of the level the climb is off
     (:meth:`level_seen`): the approach mode and the tracking take over from there.
+
+    At the work area's border the slope's direction, then the heading, lose the components that
+    would take the step out of the area (:func:`along_border`; the momentum only where it leads
+    along the border too): the vehicle follows the border up the slope's component along it;
+    where nothing is left (a corner the slope points out of on both sides) the climb stops.
+    Clamping the aim into the area instead held a vehicle in the corner (0, 0) for whole flights
+    on three plumes of the first family (1051, 1054, 1069): the aim landed on the corner, the
+    step's small component along the border was undone by the zigzag, and no level was reached.
     """
 
     step_m: float = CLIMB_STEP_M
@@ -358,7 +369,10 @@ class Climb:
         step = min(self.step_m, max(params.action_range, self.reach_share * abs(gap) / slope))
         side = 1.0 if len(map) % 2 else -1.0
         turn = math.radians(self.zigzag_deg) * side
-        ux, uy = self.heading(map, math.copysign(1.0, gap) * gx / slope, math.copysign(1.0, gap) * gy / slope)
+        up = along_border(g, x, y, math.copysign(1.0, gap) * gx / slope, math.copysign(1.0, gap) * gy / slope, step)
+        if up is None:
+            return None
+        ux, uy = along_border(g, x, y, *self.heading(map, *up), step) or up
         ax = x + step * (ux * math.cos(turn) - uy * math.sin(turn))
         ay = y + step * (ux * math.sin(turn) + uy * math.cos(turn))
         ax, ay = min(max(ax, g.xmin), g.xmax), min(max(ay, g.ymin), g.ymax)
@@ -375,6 +389,18 @@ class Climb:
         iy, ix = window.iy0 + pick // window.shape[1], window.ix0 + pick % window.shape[1]
         cx, cy = g.centre_of(iy, ix)
         return Proposal(float(cx), float(cy), (int(iy), int(ix)), cand, stats)
+
+
+def along_border(grid, x: float, y: float, ux: float, uy: float, step: float) -> tuple[float, float] | None:
+    """The unit heading ``(ux, uy)`` without the components along which a step of ``step`` m
+    from ``(x, y)`` would leave ``grid``'s area, renormalised; None where less than
+    :data:`CLIMB_BORDER_SHARE` of it is left (the slope leaves the area)."""
+    if not grid.xmin <= x + step * ux <= grid.xmax:
+        ux = 0.0
+    if not grid.ymin <= y + step * uy <= grid.ymax:
+        uy = 0.0
+    n = math.hypot(ux, uy)
+    return (ux / n, uy / n) if n >= CLIMB_BORDER_SHARE else None
 
 
 class TrackingSampler(TwoStageSampler):
