@@ -213,7 +213,7 @@ def main() -> None:
     ap.add_argument("--coverage-hours", type=float, default=0.0, help="also the coverage after this long (6.5)")
     ap.add_argument("--coverage-seeds", help="fly --coverage-hours only on these seeds (default: all)")
     ap.add_argument("--climb", help="fly track with Climb(KEY=VALUE,...) instead of --sampler (ablations), "
-                    "e.g. momentum=0 or step_m=240")
+                    "e.g. momentum=0, step_m=240 or first_here=0")
     ap.add_argument("--levels", default=",".join(f"{lv:g}" for lv in LEVELS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path)
@@ -224,8 +224,8 @@ def main() -> None:
     long_hours = max(args.hours, args.coverage_hours)
     climb = None
     if args.climb is not None:
-        climb = {k: (int(v) if k == "memory" else float(v))
-                 for k, v in (kv.split("=") for kv in args.climb.split(",") if kv)}
+        kinds = {"memory": int, "first_here": lambda v: v.lower() in ("1", "true", "yes")}
+        climb = {k: kinds.get(k, float)(v) for k, v in (kv.split("=") for kv in args.climb.split(",") if kv)}
         args.sampler = f"track+climb({args.climb})"
     t0 = time.perf_counter()
     longer = set(seed_list(args.coverage_seeds)) if args.coverage_seeds else set(seeds)

@@ -72,7 +72,7 @@ def test_momentum_keeps_the_direction_of_travel_uphill():
 
 
 @pytest.mark.parametrize("kw", [{"step_m": 0.0}, {"zigzag_deg": 95.0}, {"momentum": -1.0}, {"memory": 0},
-                                {"g_min": math.nan}])
+                                {"g_min": math.nan}, {"first_here": 1}])
 def test_bad_climb_settings(kw):
     with pytest.raises(InputError, match="climb"):
         Climb(**kw)
@@ -118,3 +118,30 @@ def test_the_first_familys_corner_plume_is_reached():
     f = fly(plume.field(DEFAULT_GRID), make_sampler("track-climb", config.sampling), 1e-7, (500.0, 500.0), 1051,
             config, "tail")
     assert f.on_level.any() and f.on_level.mean() >= 0.5
+
+
+def test_the_first_sample_is_taken_where_the_vehicle_stands():
+    params = make_sampler("track").params
+    empty = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    prop = Climb().select(empty, Climb().estimator(10.0), *POS, -7.0, params, np.random.default_rng(0))
+    assert prop is not None and 0 < math.hypot(prop.x - POS[0], prop.y - POS[1]) <= 15.0
+    assert Climb(first_here=False).select(empty, Climb().estimator(10.0), *POS, -7.0, params,
+                                          np.random.default_rng(0)) is None  # the search mode's step
+    mate = ProbabilisticMap(GRID, 1, sigma2=1e-4)
+    mate.record(0.0, 500.0, 500.0, -10.0)
+    shared = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    shared.merge(mate)  # a teammate's sample is not this vehicle's own
+    prop = Climb().select(shared, Climb().estimator(10.0), *POS, -7.0, params, np.random.default_rng(0))
+    assert math.hypot(prop.x - POS[0], prop.y - POS[1]) <= 15.0
+
+
+def test_a_start_one_decade_above_the_floor_finds_the_tail():
+    """Tuning plume 24: the start (4 decades below 1e-7, 1 above the floor) on the tail's edge;
+    the search mode's first step towards the area's centre lands on the floor and never came back."""
+    from nbtrack.plume import family
+    from nbtrack.sim.harness import HarnessConfig, fly
+
+    m = family(24)
+    config = HarnessConfig(hours=0.25, samplers=("track",), levels=(1e-7,))
+    f = fly(m.field, make_sampler("track-climb", config.sampling), 1e-7, tuple(m.record["start"]), 24, config, "tail")
+    assert f.on_level.any()

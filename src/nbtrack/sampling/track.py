@@ -296,6 +296,12 @@ class Climb:
     Once any sample of the map came within ``approach_decades`` of the level the climb is off
     (:meth:`level_seen`): the approach mode and the tracking take over from there.
 
+    With ``first_here`` a vehicle with no sample of its own yet takes its first one next to where
+    it stands (the nearest cells) instead of the search mode's step towards the area's centre: a
+    start 3-4 decades below 1e-7 is only 1-2 decades above the map's floor (1e-12), and a blind
+    first step of ~130 m down the tail's side lands on the floor, from where the search never came
+    back (three of the family's tuning plumes reached no level).
+
     At the work area's border the slope's direction, then the heading, lose the components that
     would take the step out of the area (:func:`along_border`; the momentum only where it leads
     along the border too): the vehicle follows the border up the slope's component along it;
@@ -313,10 +319,13 @@ class Climb:
     approach_decades: float = APPROACH_DECADES
     momentum: float = CLIMB_MOMENTUM
     memory: int = CLIMB_MEMORY
+    first_here: bool = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.momentum, (int, float)) and math.isfinite(self.momentum) and self.momentum >= 0):
             raise InputError("climb.momentum", self.momentum, "a finite weight >= 0")
+        if not isinstance(self.first_here, bool):
+            raise InputError("climb.first_here", self.first_here, "true or false")
         if not (isinstance(self.memory, int) and self.memory >= 1):
             raise InputError("climb.memory", self.memory, "an integer number of samples >= 1")
         for name in ("step_m", "length_m", "g_min", "reach_share", "approach_decades"):
@@ -360,6 +369,8 @@ class Climb:
         if self.level_seen(map, level_log10):
             return None
         g = map.grid
+        if self.first_here and not np.any(map.column("vehicle") == map.vehicle):
+            return self.near(map, estimator, x, y, x, y, level_log10, params, rng)  # sample where it stands
         here = map.stats(Window.around(g, x, y, 0.0), estimator)
         mu = float(here.mean.ravel()[0])
         gx, gy = float(here.grad_x.ravel()[0]), float(here.grad_y.ravel()[0])
@@ -376,6 +387,14 @@ class Climb:
         ax = x + step * (ux * math.cos(turn) - uy * math.sin(turn))
         ay = y + step * (ux * math.sin(turn) + uy * math.cos(turn))
         ax, ay = min(max(ax, g.xmin), g.xmax), min(max(ay, g.ymin), g.ymax)
+        return self.near(map, estimator, x, y, ax, ay, level_log10, params, rng)
+
+    @staticmethod
+    def near(map: ProbabilisticMap, estimator: LocalLinearEstimator, x: float, y: float, ax: float, ay: float,
+             level_log10: float, params: Sampling, rng: np.random.Generator):
+        """Stage 1: the ``n_c`` cells nearest the aim ``(ax, ay)`` (m), never the own cell at
+        ``(x, y)``; stage 2: the one whose estimate is closest to the level (eq. 16)."""
+        g = map.grid
         window = Window.around(g, ax, ay, g.dx * 1.5)
         stats = map.stats(window, estimator)
         ys, xs = g.y[window.iy0:window.iy1], g.x[window.ix0:window.ix1]
