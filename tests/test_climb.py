@@ -145,3 +145,18 @@ def test_a_start_one_decade_above_the_floor_finds_the_tail():
     config = HarnessConfig(hours=0.25, samplers=("track",), levels=(1e-7,))
     f = fly(m.field, make_sampler("track-climb", config.sampling), 1e-7, tuple(m.record["start"]), 24, config, "tail")
     assert f.on_level.any()
+
+
+def test_on_a_line_of_samples_the_climb_steps_across_it():
+    """Two own samples on a line along x: the wide fit knows the slope along it only; with
+    across_share the step goes d_act across the line (along +-y), without it along the line."""
+    m = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    for t, x in enumerate((825.0, 1005.0)):
+        m.record(10.0 * t, x, 1005.0, -10.0 + 2e-4 * (x - 1005.0))  # the line's own slope, +x
+    params = make_sampler("track").params
+    on = Climb(zigzag_deg=0.0, momentum=0.0).select(m, Climb().estimator(10.0), *POS, -7.0, params,
+                                                    np.random.default_rng(0))
+    across = Climb(zigzag_deg=0.0, momentum=0.0, across_share=0.15).select(m, Climb().estimator(10.0), *POS, -7.0,
+                                                                          params, np.random.default_rng(0))
+    assert on is not None and abs(on.y - POS[1]) <= 15.0 and on.x - POS[0] >= 80.0  # along the line, +x
+    assert across is not None and abs(across.x - POS[0]) <= 15.0 and 75.0 <= abs(across.y - POS[1]) <= 105.0

@@ -296,6 +296,12 @@ class Climb:
     Once any sample of the map came within ``approach_decades`` of the level the climb is off
     (:meth:`level_seen`): the approach mode and the tracking take over from there.
 
+    With ``across_share`` > 0, where the vehicle's last ``memory`` own samples lie on a line
+    (spread across it below ``across_share`` d_act) the step is d_act across that line
+    (:meth:`across_line`) instead: a plane fitted to samples on a line knows only the slope along
+    it, and its direction is pulled towards the line (on tuning plume 36 by 40-70 deg, so the vehicle
+    climbed along the contours rather than across them).
+
     With ``first_here`` a vehicle with no sample of its own yet takes its first one next to where
     it stands (the nearest cells) instead of the search mode's step towards the area's centre: a
     start 3-4 decades below 1e-7 is only 1-2 decades above the map's floor (1e-12), and a blind
@@ -320,10 +326,13 @@ class Climb:
     momentum: float = CLIMB_MOMENTUM
     memory: int = CLIMB_MEMORY
     first_here: bool = True
+    across_share: float = 0.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.momentum, (int, float)) and math.isfinite(self.momentum) and self.momentum >= 0):
             raise InputError("climb.momentum", self.momentum, "a finite weight >= 0")
+        if not (isinstance(self.across_share, (int, float)) and 0 <= self.across_share < 1):
+            raise InputError("climb.across_share", self.across_share, "a share of d_act in [0, 1)")
         if not isinstance(self.first_here, bool):
             raise InputError("climb.first_here", self.first_here, "true or false")
         if not (isinstance(self.memory, int) and self.memory >= 1):
@@ -375,7 +384,15 @@ class Climb:
         mu = float(here.mean.ravel()[0])
         gx, gy = float(here.grad_x.ravel()[0]), float(here.grad_y.ravel()[0])
         slope, gap = math.hypot(gx, gy), level_log10 - mu
-        if mu <= stats_prior(here, map) + PLUME_SEEN_DECADES or abs(gap) <= self.approach_decades or slope < self.g_min:
+        if mu <= stats_prior(here, map) + PLUME_SEEN_DECADES or abs(gap) <= self.approach_decades:
+            return None
+        across = self.across_line(map, params.action_range)
+        if across is not None:
+            ok = along_border(g, x, y, *across, params.action_range)
+            if ok is not None:
+                return self.near(map, estimator, x, y, x + params.action_range * ok[0],
+                                 y + params.action_range * ok[1], level_log10, params, rng)
+        if slope < self.g_min:
             return None
         step = min(self.step_m, max(params.action_range, self.reach_share * abs(gap) / slope))
         side = 1.0 if len(map) % 2 else -1.0
@@ -388,6 +405,25 @@ class Climb:
         ay = y + step * (ux * math.sin(turn) + uy * math.cos(turn))
         ax, ay = min(max(ax, g.xmin), g.xmax), min(max(ay, g.ymin), g.ymax)
         return self.near(map, estimator, x, y, ax, ay, level_log10, params, rng)
+
+    def across_line(self, map: ProbabilisticMap, d_act: float) -> tuple[float, float] | None:
+        """The unit direction across the line of the vehicle's last ``memory`` own samples (the
+        side alternating with the map's sample count) where they lie on a line (spread across it
+        below ``across_share`` d_act), else None. A plane fitted to samples on a line
+        knows the slope along it only, and its direction is pulled towards the line."""
+        if self.across_share <= 0:
+            return None
+        own = np.flatnonzero(map.column("vehicle") == map.vehicle)[-self.memory:]
+        if own.size < 2:
+            return None
+        pts = np.column_stack((map.column("x")[own], map.column("y")[own]))
+        pts = pts - pts.mean(axis=0)
+        _, sv, vt = np.linalg.svd(pts, full_matrices=True)
+        minor = sv[1] / math.sqrt(own.size) if sv.size > 1 else 0.0
+        if minor >= self.across_share * d_act or sv[0] == 0:
+            return None
+        side = 1.0 if len(map) % 2 else -1.0
+        return side * float(vt[1, 0]), side * float(vt[1, 1])
 
     @staticmethod
     def near(map: ProbabilisticMap, estimator: LocalLinearEstimator, x: float, y: float, ax: float, ay: float,
