@@ -8,7 +8,8 @@ Each plume is ``nbtrack.plume.family(seed)``; each level is flown by one vehicle
 straight-line pilot) from the family's start (in the plume's faint tail, 2-4 decades below
 1e-7, 1-2.5 km from the 1e-5 region), with the harness's seeding (flight seed = plume seed). Per level it prints the share of
 plumes meeting the goal (whole-flight on-level share >= 0.90 over ``--hours``), the median and
-worst on-level share, the on-level share after the first reach, the first-reach time, the share
+worst on-level share, the on-level share after the first reach, the first-reach time (and in
+runs.csv the path flown to it, ``path_to_reach_m``, beside ``start_distance_m``), the share
 of plumes where the level was reached, and the contour coverage (share of the true contour within
 50 m of a sample) after ``--hours`` and, with ``--coverage-hours``, after that longer flight.
 The 2 h figures of a longer flight are its first 2 h (the flight does not know its length),
@@ -105,10 +106,17 @@ def fly_plume(seed: int, sampler: str, hours: float, long_hours: float, levels, 
                     "coverage": metrics.coverage(contour, f.sample_xy[short]),
                     "coverage_long": metrics.coverage(contour, f.sample_xy) if long_hours > hours else float("nan"),
                     "samples": int(short.sum()), "start_distance_m": distance.get(level, float("nan")),
+                    "path_to_reach_m": path_to(start, f.sample_xy, hit[0]) if hit.size else float("nan"),
                     "wall_s": wall,
                     "track": f.track[: int(round(hours * 3600.0 / config.control.sample_time)) + 1],
                     "sample_xy": f.sample_xy[short], "sample_true_log10": f.sample_true_log10[short]})
     return out
+
+
+def path_to(start, sample_xy: np.ndarray, k: int) -> float:
+    """Length of the sampled path from ``start`` to sample ``k`` (straight between samples), m."""
+    pts = np.vstack((np.asarray(start, float)[None, :], sample_xy[: k + 1]))
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
 
 
 def summary(rows: list[dict], levels, long_hours: float) -> list[dict]:
@@ -123,7 +131,9 @@ def summary(rows: list[dict], levels, long_hours: float) -> list[dict]:
         cov_long = np.array([x["coverage_long"] for x in r if math.isfinite(x["coverage_long"])])
         long_hours = long_hours if cov_long.size else 0.0
         ok = np.isfinite(reach)
-        out.append({"level": level, "plumes": len(r), "goal_share": float(np.mean(on >= GOAL)),
+        ratio = np.array([x["path_to_reach_m"] / x["start_distance_m"] for x in r
+                          if math.isfinite(x["path_to_reach_m"]) and x["start_distance_m"] > 0])
+        out.append({"path_ratio_median": float(np.median(ratio)) if ratio.size else float("nan"),"level": level, "plumes": len(r), "goal_share": float(np.mean(on >= GOAL)),
                     "on_level_median": float(np.median(on)), "on_level_worst": float(on.min()),
                     "after_reach_median": float(np.nanmedian(after)) if ok.any() else float("nan"),
                     "after_reach_worst": float(np.nanmin(after)) if ok.any() else float("nan"),
@@ -150,13 +160,14 @@ def per_plume(rows: list[dict]) -> dict[int, dict]:
 
 def print_tables(rows: list[dict], table: list[dict], hours: float, long_hours: float) -> None:
     print(f"| level | plumes | on-level >= {GOAL:.2f} | on-level median (worst) | after first reach median (worst) "
-          f"| first reach median (worst) s | reached | coverage {hours:g} h median (min) | coverage "
+          f"| first reach median (worst) s | path to it / start distance, median | reached | coverage {hours:g} h median (min) | coverage "
           f"{long_hours:g} h median (min), share >= 0.95 |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for t in table:
         print(f"| {t['level']:g} | {t['plumes']} | {t['goal_share']:.2f} | {t['on_level_median']:.3f} "
               f"({t['on_level_worst']:.3f}) | {t['after_reach_median']:.3f} ({t['after_reach_worst']:.3f}) | "
-              f"{t['first_reach_median_s']:.0f} ({t['first_reach_worst_s']:.0f}) | {t['reached_share']:.2f} | "
+              f"{t['first_reach_median_s']:.0f} ({t['first_reach_worst_s']:.0f}) | {t['path_ratio_median']:.1f} | "
+              f"{t['reached_share']:.2f} | "
               f"{t['coverage_median']:.3f} ({t['coverage_min']:.3f}) | "
               + (f"{t['coverage_long_median']:.3f} ({t['coverage_long_min']:.3f}), {t['coverage_long_share_95']:.2f}"
                  f" of {t['coverage_long_plumes']} |"
