@@ -27,7 +27,7 @@ def tail_map(points, base=-10.0):
     return m
 
 
-CLUSTER = [(1005.0 + dx, 1005.0 + dy) for dx in (-90, 0) for dy in (-90, 0, 90)] + [POS]
+CLUSTER = [(1005.0 + dx, 1005.0 + dy) for dy in (-90, 0, 90) for dx in (-90, 0)] + [POS]  # last four not on a line
 
 
 def heading(prop):
@@ -68,7 +68,7 @@ def test_momentum_keeps_the_direction_of_travel_uphill():
         return heading(climb.select(m, climb.estimator(10.0), *POS, -7.0, params, np.random.default_rng(0)))[0]
 
     assert abs(angle(Climb(momentum=0.0, zigzag_deg=0.0))) < 10.0  # the slope alone: east
-    assert 30.0 <= angle(Climb(zigzag_deg=0.0)) <= 70.0  # with the travel north: in between
+    assert 30.0 <= angle(Climb(momentum=1.0, zigzag_deg=0.0)) <= 70.0  # with the travel north: in between
 
 
 @pytest.mark.parametrize("kw", [{"step_m": 0.0}, {"zigzag_deg": 95.0}, {"momentum": -1.0}, {"memory": 0},
@@ -154,7 +154,7 @@ def test_on_a_line_of_samples_the_climb_steps_across_it():
     for t, x in enumerate((825.0, 1005.0)):
         m.record(10.0 * t, x, 1005.0, -10.0 + 2e-4 * (x - 1005.0))  # the line's own slope, +x
     params = make_sampler("track").params
-    on = Climb(zigzag_deg=0.0, momentum=0.0).select(m, Climb().estimator(10.0), *POS, -7.0, params,
+    on = Climb(zigzag_deg=0.0, momentum=0.0, across_share=0.0).select(m, Climb().estimator(10.0), *POS, -7.0, params,
                                                     np.random.default_rng(0))
     across = Climb(zigzag_deg=0.0, momentum=0.0, across_share=0.15).select(m, Climb().estimator(10.0), *POS, -7.0,
                                                                           params, np.random.default_rng(0))

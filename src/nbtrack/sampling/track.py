@@ -131,9 +131,13 @@ CLIMB_STEP_M = 180.0
 CLIMB_LENGTH_M = 150.0
 CLIMB_G_MIN = 5e-5
 CLIMB_ZIGZAG_DEG = 20.0
-#: Weight of the climb's momentum (the direction of the vehicle's last ``CLIMB_MEMORY`` own samples).
-CLIMB_MOMENTUM = 1.0
+#: Weight of the climb's momentum (the direction of the vehicle's last ``CLIMB_MEMORY`` own samples):
+#: off (tuning seeds 0-49: with the step across a line of samples it no longer helps, docs/tracking.md).
+CLIMB_MOMENTUM = 0.0
 CLIMB_MEMORY = 4
+#: Spread across the line of the last ``CLIMB_MEMORY`` own samples, as a share of d_act, below which
+#: the climb steps across that line (:meth:`Climb.across_line`).
+CLIMB_ACROSS_SHARE = 0.15
 CLIMB_REACH_SHARE = 0.7
 #: Smallest share of the climb's heading left along the border once the components that would
 #: leave the work area are removed; below it the slope leaves the area and the climb stops.
@@ -326,7 +330,7 @@ class Climb:
     momentum: float = CLIMB_MOMENTUM
     memory: int = CLIMB_MEMORY
     first_here: bool = True
-    across_share: float = 0.0
+    across_share: float = CLIMB_ACROSS_SHARE
 
     def __post_init__(self) -> None:
         if not (isinstance(self.momentum, (int, float)) and math.isfinite(self.momentum) and self.momentum >= 0):
