@@ -567,7 +567,9 @@ def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = 
 #:   last visited, forgetting tau = 30 min): goes round and comes back; approach mode far from
 #:   the level; teammates on the same level repel (:class:`Spread`);
 #: - ``track-noapproach``: ``track`` without the approach mode;
-#: - ``track-nospread``: ``track`` without the repulsion (what sharing alone does).
+#: - ``track-nospread``: ``track`` without the repulsion (what sharing alone does);
+#: - ``track-climb``: ``track`` with the climb of :class:`Climb` while the level is far out of reach
+#:   (issue 20's plume family; not the default: docs/tracking.md, "The plume family").
 for _name, _factory in {
     "linear": make_linear,
     "linear-straddle": make_linear_straddle,
