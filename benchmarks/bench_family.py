@@ -1,21 +1,24 @@
 """Issue 20: a level follower on the plume family -- one vehicle per level, from the faint tail.
 
     python benchmarks/bench_family.py --seeds 0-49                       # tuning seeds (the default)
-    python benchmarks/bench_family.py --seeds 1000-1099 --final --coverage-hours 6.5 --out DIR
+    python benchmarks/bench_family.py --seeds 1100-1199 --final --coverage-hours 6.5 --out DIR
 
 Each plume is ``nbtrack.plume.family(seed)``; each level is flown by one vehicle with the
 ``nbtrack ablate`` harness (:func:`nbtrack.sim.harness.fly`: the mission's vehicle step, a
 straight-line pilot) from the family's start (in the plume's faint tail, 2-4 decades below
-1e-7), with the harness's seeding (flight seed = plume seed). Per level it prints the share of
+1e-7, 1-2.5 km from the 1e-5 region), with the harness's seeding (flight seed = plume seed). Per level it prints the share of
 plumes meeting the goal (whole-flight on-level share >= 0.90 over ``--hours``), the median and
-worst on-level share, the on-level share after the first reach, the first-reach time, the share
+worst on-level share, the on-level share after the first reach, the first-reach time (and in
+runs.csv the path flown to it, ``path_to_reach_m``, beside ``start_distance_m``), the share
 of plumes where the level was reached, and the contour coverage (share of the true contour within
 50 m of a sample) after ``--hours`` and, with ``--coverage-hours``, after that longer flight.
 The 2 h figures of a longer flight are its first 2 h (the flight does not know its length),
 so one flight per plume and level gives both. Per class of plume, the share meeting the goal.
 
-Protocol: seeds 0-49 are for tuning; the held-out seeds 1000-1199 are refused unless
-``--final`` (evaluated once per change of the default, never looked at while tuning).
+Protocol: seeds 0-49 are for tuning; the held-out seeds 1100-1199 are refused unless
+``--final`` (evaluated once per change of the default, never looked at while tuning). Seeds
+1000-1099 were the held-out seeds of the first family (whose start was fixed at (500, 500) m),
+evaluated once and partly looked at; they count as tuning cases now (allowed without ``--final``).
 ``--workers`` processes (default 2) fly the plumes; results are ordered by seed, so a run is a
 function of its arguments. ``--out`` writes runs.csv, summary.json and the worst five plumes'
 tracks as pictures (worst = lowest on-level share of any level).
@@ -44,7 +47,9 @@ from nbtrack.sampling.track import Climb, make_track
 from nbtrack.sim.harness import HarnessConfig, fly
 
 TUNING = range(0, 50)
-HELD_OUT = range(1000, 1200)
+#: The first family's held-out seeds, evaluated once and partly looked at: tuning cases now.
+SPENT = range(1000, 1100)
+HELD_OUT = range(1100, 1200)
 #: The goal per plume and level: whole-flight on-level share.
 GOAL = 0.90
 
@@ -59,14 +64,15 @@ def seed_list(text: str) -> list[int]:
 
 
 def check_protocol(seeds: list[int], final: bool) -> None:
-    """Tuning seeds only, or held-out seeds only with ``final`` (InputError otherwise)."""
-    bad = [s for s in seeds if s not in TUNING and s not in HELD_OUT]
+    """Tuning seeds (0-49, or the spent 1000-1099), or held-out seeds with ``final`` (InputError otherwise)."""
+    bad = [s for s in seeds if s not in TUNING and s not in SPENT and s not in HELD_OUT]
     if bad:
-        raise InputError("--seeds", bad[:5], f"tuning seeds {TUNING.start}-{TUNING.stop - 1} or held-out "
-                         f"{HELD_OUT.start}-{HELD_OUT.stop - 1}")
+        raise InputError("--seeds", bad[:5], f"tuning seeds {TUNING.start}-{TUNING.stop - 1} (or "
+                         f"{SPENT.start}-{SPENT.stop - 1}) or held-out {HELD_OUT.start}-{HELD_OUT.stop - 1}")
     held = [s for s in seeds if s in HELD_OUT]
     if held and not final:
-        raise InputError("--seeds", held[:5], "tuning seeds 0-49 (held-out seeds need --final)")
+        raise InputError("--seeds", held[:5], f"tuning seeds {TUNING.start}-{TUNING.stop - 1} (held-out seeds "
+                         f"{HELD_OUT.start}-{HELD_OUT.stop - 1} need --final)")
 
 
 def make(sampler: str, params, climb: dict | None):
@@ -100,10 +106,17 @@ def fly_plume(seed: int, sampler: str, hours: float, long_hours: float, levels, 
                     "coverage": metrics.coverage(contour, f.sample_xy[short]),
                     "coverage_long": metrics.coverage(contour, f.sample_xy) if long_hours > hours else float("nan"),
                     "samples": int(short.sum()), "start_distance_m": distance.get(level, float("nan")),
+                    "path_to_reach_m": path_to(start, f.sample_xy, hit[0]) if hit.size else float("nan"),
                     "wall_s": wall,
                     "track": f.track[: int(round(hours * 3600.0 / config.control.sample_time)) + 1],
                     "sample_xy": f.sample_xy[short], "sample_true_log10": f.sample_true_log10[short]})
     return out
+
+
+def path_to(start, sample_xy: np.ndarray, k: int) -> float:
+    """Length of the sampled path from ``start`` to sample ``k`` (straight between samples), m."""
+    pts = np.vstack((np.asarray(start, float)[None, :], sample_xy[: k + 1]))
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
 
 
 def summary(rows: list[dict], levels, long_hours: float) -> list[dict]:
@@ -118,7 +131,9 @@ def summary(rows: list[dict], levels, long_hours: float) -> list[dict]:
         cov_long = np.array([x["coverage_long"] for x in r if math.isfinite(x["coverage_long"])])
         long_hours = long_hours if cov_long.size else 0.0
         ok = np.isfinite(reach)
-        out.append({"level": level, "plumes": len(r), "goal_share": float(np.mean(on >= GOAL)),
+        ratio = np.array([x["path_to_reach_m"] / x["start_distance_m"] for x in r
+                          if math.isfinite(x["path_to_reach_m"]) and x["start_distance_m"] > 0])
+        out.append({"path_ratio_median": float(np.median(ratio)) if ratio.size else float("nan"),"level": level, "plumes": len(r), "goal_share": float(np.mean(on >= GOAL)),
                     "on_level_median": float(np.median(on)), "on_level_worst": float(on.min()),
                     "after_reach_median": float(np.nanmedian(after)) if ok.any() else float("nan"),
                     "after_reach_worst": float(np.nanmin(after)) if ok.any() else float("nan"),
@@ -145,13 +160,14 @@ def per_plume(rows: list[dict]) -> dict[int, dict]:
 
 def print_tables(rows: list[dict], table: list[dict], hours: float, long_hours: float) -> None:
     print(f"| level | plumes | on-level >= {GOAL:.2f} | on-level median (worst) | after first reach median (worst) "
-          f"| first reach median (worst) s | reached | coverage {hours:g} h median (min) | coverage "
+          f"| first reach median (worst) s | path to it / start distance, median | reached | coverage {hours:g} h median (min) | coverage "
           f"{long_hours:g} h median (min), share >= 0.95 |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for t in table:
         print(f"| {t['level']:g} | {t['plumes']} | {t['goal_share']:.2f} | {t['on_level_median']:.3f} "
               f"({t['on_level_worst']:.3f}) | {t['after_reach_median']:.3f} ({t['after_reach_worst']:.3f}) | "
-              f"{t['first_reach_median_s']:.0f} ({t['first_reach_worst_s']:.0f}) | {t['reached_share']:.2f} | "
+              f"{t['first_reach_median_s']:.0f} ({t['first_reach_worst_s']:.0f}) | {t['path_ratio_median']:.1f} | "
+              f"{t['reached_share']:.2f} | "
               f"{t['coverage_median']:.3f} ({t['coverage_min']:.3f}) | "
               + (f"{t['coverage_long_median']:.3f} ({t['coverage_long_min']:.3f}), {t['coverage_long_share_95']:.2f}"
                  f" of {t['coverage_long_plumes']} |"
@@ -202,13 +218,13 @@ def write_out(out: Path, rows: list[dict], table: list[dict], levels) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-49")
-    ap.add_argument("--final", action="store_true", help="allow the held-out seeds 1000-1199")
+    ap.add_argument("--final", action="store_true", help="allow the held-out seeds 1100-1199")
     ap.add_argument("--sampler", default="track")
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--coverage-hours", type=float, default=0.0, help="also the coverage after this long (6.5)")
     ap.add_argument("--coverage-seeds", help="fly --coverage-hours only on these seeds (default: all)")
     ap.add_argument("--climb", help="fly track with Climb(KEY=VALUE,...) instead of --sampler (ablations), "
-                    "e.g. momentum=0 or step_m=240")
+                    "e.g. momentum=0, step_m=240 or first_here=0")
     ap.add_argument("--levels", default=",".join(f"{lv:g}" for lv in LEVELS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path)
@@ -219,8 +235,8 @@ def main() -> None:
     long_hours = max(args.hours, args.coverage_hours)
     climb = None
     if args.climb is not None:
-        climb = {k: (int(v) if k == "memory" else float(v))
-                 for k, v in (kv.split("=") for kv in args.climb.split(",") if kv)}
+        kinds = {"memory": int, "first_here": lambda v: v.lower() in ("1", "true", "yes")}
+        climb = {k: kinds.get(k, float)(v) for k, v in (kv.split("=") for kv in args.climb.split(",") if kv)}
         args.sampler = f"track+climb({args.climb})"
     t0 = time.perf_counter()
     longer = set(seed_list(args.coverage_seeds)) if args.coverage_seeds else set(seeds)

@@ -27,7 +27,7 @@ def tail_map(points, base=-10.0):
     return m
 
 
-CLUSTER = [(1005.0 + dx, 1005.0 + dy) for dx in (-90, 0) for dy in (-90, 0, 90)] + [POS]
+CLUSTER = [(1005.0 + dx, 1005.0 + dy) for dy in (-90, 0, 90) for dx in (-90, 0)] + [POS]  # last four not on a line
 
 
 def heading(prop):
@@ -68,11 +68,95 @@ def test_momentum_keeps_the_direction_of_travel_uphill():
         return heading(climb.select(m, climb.estimator(10.0), *POS, -7.0, params, np.random.default_rng(0)))[0]
 
     assert abs(angle(Climb(momentum=0.0, zigzag_deg=0.0))) < 10.0  # the slope alone: east
-    assert 30.0 <= angle(Climb(zigzag_deg=0.0)) <= 70.0  # with the travel north: in between
+    assert 30.0 <= angle(Climb(momentum=1.0, zigzag_deg=0.0)) <= 70.0  # with the travel north: in between
 
 
 @pytest.mark.parametrize("kw", [{"step_m": 0.0}, {"zigzag_deg": 95.0}, {"momentum": -1.0}, {"memory": 0},
-                                {"g_min": math.nan}])
+                                {"g_min": math.nan}, {"first_here": 1}])
 def test_bad_climb_settings(kw):
     with pytest.raises(InputError, match="climb"):
         Climb(**kw)
+
+
+def corner_map(extra: int):
+    """Samples near the corner (0, 0) of a slope rising out across the bottom border and a little
+    along it (+x): log10 c = -10 + 2e-4 (0.1 x - 0.995 y)."""
+    m = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    pts = [(5.0 + dx, 5.0 + dy) for dx in (0, 90, 180) for dy in (0, 90, 180)][: 8 + extra] + [(5.0, 5.0)]
+    for t, (x, y) in enumerate(pts):
+        m.record(10.0 * t, x, y, -10.0 + 2e-4 * (0.1 * x - 0.995 * y))
+    return m
+
+
+@pytest.mark.parametrize("extra", [0, 1])  # both sides of the zigzag
+def test_at_the_border_the_climb_follows_the_border_up_the_slope_not_into_the_corner(extra):
+    climb, params = Climb(), make_sampler("track").params
+    prop = climb.select(corner_map(extra), climb.estimator(10.0), 5.0, 5.0, -7.0, params, np.random.default_rng(0))
+    assert prop is not None and prop.x >= 140.0 and prop.y <= 80.0  # a full step along the border (east), +-zigzag
+
+
+def test_where_the_slope_leaves_the_area_on_both_sides_the_climb_stops():
+    from nbtrack.sampling.track import along_border
+
+    assert along_border(GRID, 5.0, 5.0, -0.6, -0.8, 180.0) is None
+    assert along_border(GRID, 5.0, 500.0, -0.6, 0.8, 180.0) == (0.0, 1.0)
+    assert along_border(GRID, 500.0, 500.0, -0.6, 0.8, 180.0) == (-0.6, 0.8)
+
+
+def test_the_first_familys_corner_plume_is_reached():
+    """Plume 1051 of the first family: from (500, 500) m the tail's up-slope leads into the corner
+    (0, 0), then along the bottom border. Clamping the aim into the area held the vehicle in the
+    corner for the whole 2 h (on-level 0); following the border reaches 1e-7."""
+    from nbtrack.plume import GaussianPlume
+    from nbtrack.plume.gaussian import DEFAULT_GRID
+    from nbtrack.sim.harness import HarnessConfig, fly
+
+    plume = GaussianPlume(source_x=7636.746700770366, source_y=7022.6543245256735, source_height=21.346304203155075,
+                          strength=0.5984028286925888, wind_speed=1.2220453785598513,
+                          wind_direction=342.4872066799879, turn_rate=-5.274641234936951, stability="A")
+    config = HarnessConfig(hours=1.0, samplers=("track",), levels=(1e-7,))
+    f = fly(plume.field(DEFAULT_GRID), make_sampler("track-climb", config.sampling), 1e-7, (500.0, 500.0), 1051,
+            config, "tail")
+    assert f.on_level.any() and f.on_level.mean() >= 0.5
+
+
+def test_the_first_sample_is_taken_where_the_vehicle_stands():
+    params = make_sampler("track").params
+    empty = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    prop = Climb().select(empty, Climb().estimator(10.0), *POS, -7.0, params, np.random.default_rng(0))
+    assert prop is not None and 0 < math.hypot(prop.x - POS[0], prop.y - POS[1]) <= 15.0
+    assert Climb(first_here=False).select(empty, Climb().estimator(10.0), *POS, -7.0, params,
+                                          np.random.default_rng(0)) is None  # the search mode's step
+    mate = ProbabilisticMap(GRID, 1, sigma2=1e-4)
+    mate.record(0.0, 500.0, 500.0, -10.0)
+    shared = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    shared.merge(mate)  # a teammate's sample is not this vehicle's own
+    prop = Climb().select(shared, Climb().estimator(10.0), *POS, -7.0, params, np.random.default_rng(0))
+    assert math.hypot(prop.x - POS[0], prop.y - POS[1]) <= 15.0
+
+
+def test_a_start_one_decade_above_the_floor_finds_the_tail():
+    """Tuning plume 24: the start (4 decades below 1e-7, 1 above the floor) on the tail's edge;
+    the search mode's first step towards the area's centre lands on the floor and never came back."""
+    from nbtrack.plume import family
+    from nbtrack.sim.harness import HarnessConfig, fly
+
+    m = family(24)
+    config = HarnessConfig(hours=0.25, samplers=("track",), levels=(1e-7,))
+    f = fly(m.field, make_sampler("track-climb", config.sampling), 1e-7, tuple(m.record["start"]), 24, config, "tail")
+    assert f.on_level.any()
+
+
+def test_on_a_line_of_samples_the_climb_steps_across_it():
+    """Two own samples on a line along x: the wide fit knows the slope along it only; with
+    across_share the step goes d_act across the line (along +-y), without it along the line."""
+    m = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    for t, x in enumerate((825.0, 1005.0)):
+        m.record(10.0 * t, x, 1005.0, -10.0 + 2e-4 * (x - 1005.0))  # the line's own slope, +x
+    params = make_sampler("track").params
+    on = Climb(zigzag_deg=0.0, momentum=0.0, across_share=0.0).select(m, Climb().estimator(10.0), *POS, -7.0, params,
+                                                    np.random.default_rng(0))
+    across = Climb(zigzag_deg=0.0, momentum=0.0, across_share=0.15).select(m, Climb().estimator(10.0), *POS, -7.0,
+                                                                          params, np.random.default_rng(0))
+    assert on is not None and abs(on.y - POS[1]) <= 15.0 and on.x - POS[0] >= 80.0  # along the line, +x
+    assert across is not None and abs(across.x - POS[0]) <= 15.0 and 75.0 <= abs(across.y - POS[1]) <= 105.0

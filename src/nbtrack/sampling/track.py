@@ -131,10 +131,17 @@ CLIMB_STEP_M = 180.0
 CLIMB_LENGTH_M = 150.0
 CLIMB_G_MIN = 5e-5
 CLIMB_ZIGZAG_DEG = 20.0
-#: Weight of the climb's momentum (the direction of the vehicle's last ``CLIMB_MEMORY`` own samples).
-CLIMB_MOMENTUM = 1.0
+#: Weight of the climb's momentum (the direction of the vehicle's last ``CLIMB_MEMORY`` own samples):
+#: off (tuning seeds 0-49: with the step across a line of samples it no longer helps, docs/tracking.md).
+CLIMB_MOMENTUM = 0.0
 CLIMB_MEMORY = 4
+#: Spread across the line of the last ``CLIMB_MEMORY`` own samples, as a share of d_act, below which
+#: the climb steps across that line (:meth:`Climb.across_line`).
+CLIMB_ACROSS_SHARE = 0.15
 CLIMB_REACH_SHARE = 0.7
+#: Smallest share of the climb's heading left along the border once the components that would
+#: leave the work area are removed; below it the slope leaves the area and the climb stops.
+CLIMB_BORDER_SHARE = 0.05
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
 
@@ -292,6 +299,26 @@ class Climb:
     estimate is closest to the level (eq. 16). Fewer, longer steps: fewer samples off the level.
     Once any sample of the map came within ``approach_decades`` of the level the climb is off
     (:meth:`level_seen`): the approach mode and the tracking take over from there.
+
+    With ``across_share`` > 0, where the vehicle's last ``memory`` own samples lie on a line
+    (spread across it below ``across_share`` d_act) the step is d_act across that line
+    (:meth:`across_line`) instead: a plane fitted to samples on a line knows only the slope along
+    it, and its direction is pulled towards the line (on tuning plume 36 by 40-70 deg, so the vehicle
+    climbed along the contours rather than across them).
+
+    With ``first_here`` a vehicle with no sample of its own yet takes its first one next to where
+    it stands (the nearest cells) instead of the search mode's step towards the area's centre: a
+    start 3-4 decades below 1e-7 is only 1-2 decades above the map's floor (1e-12), and a blind
+    first step of ~130 m down the tail's side lands on the floor, from where the search never came
+    back (three of the family's tuning plumes reached no level).
+
+    At the work area's border the slope's direction, then the heading, lose the components that
+    would take the step out of the area (:func:`along_border`; the momentum only where it leads
+    along the border too): the vehicle follows the border up the slope's component along it;
+    where nothing is left (a corner the slope points out of on both sides) the climb stops.
+    Clamping the aim into the area instead held a vehicle in the corner (0, 0) for whole flights
+    on three plumes of the first family (1051, 1054, 1069): the aim landed on the corner, the
+    step's small component along the border was undone by the zigzag, and no level was reached.
     """
 
     step_m: float = CLIMB_STEP_M
@@ -302,10 +329,16 @@ class Climb:
     approach_decades: float = APPROACH_DECADES
     momentum: float = CLIMB_MOMENTUM
     memory: int = CLIMB_MEMORY
+    first_here: bool = True
+    across_share: float = CLIMB_ACROSS_SHARE
 
     def __post_init__(self) -> None:
         if not (isinstance(self.momentum, (int, float)) and math.isfinite(self.momentum) and self.momentum >= 0):
             raise InputError("climb.momentum", self.momentum, "a finite weight >= 0")
+        if not (isinstance(self.across_share, (int, float)) and 0 <= self.across_share < 1):
+            raise InputError("climb.across_share", self.across_share, "a share of d_act in [0, 1)")
+        if not isinstance(self.first_here, bool):
+            raise InputError("climb.first_here", self.first_here, "true or false")
         if not (isinstance(self.memory, int) and self.memory >= 1):
             raise InputError("climb.memory", self.memory, "an integer number of samples >= 1")
         for name in ("step_m", "length_m", "g_min", "reach_share", "approach_decades"):
@@ -349,19 +382,59 @@ class Climb:
         if self.level_seen(map, level_log10):
             return None
         g = map.grid
+        if self.first_here and not np.any(map.column("vehicle") == map.vehicle):
+            return self.near(map, estimator, x, y, x, y, level_log10, params, rng)  # sample where it stands
         here = map.stats(Window.around(g, x, y, 0.0), estimator)
         mu = float(here.mean.ravel()[0])
         gx, gy = float(here.grad_x.ravel()[0]), float(here.grad_y.ravel()[0])
         slope, gap = math.hypot(gx, gy), level_log10 - mu
-        if mu <= stats_prior(here, map) + PLUME_SEEN_DECADES or abs(gap) <= self.approach_decades or slope < self.g_min:
+        if mu <= stats_prior(here, map) + PLUME_SEEN_DECADES or abs(gap) <= self.approach_decades:
+            return None
+        across = self.across_line(map, params.action_range)
+        if across is not None:
+            ok = along_border(g, x, y, *across, params.action_range)
+            if ok is not None:
+                return self.near(map, estimator, x, y, x + params.action_range * ok[0],
+                                 y + params.action_range * ok[1], level_log10, params, rng)
+        if slope < self.g_min:
             return None
         step = min(self.step_m, max(params.action_range, self.reach_share * abs(gap) / slope))
         side = 1.0 if len(map) % 2 else -1.0
         turn = math.radians(self.zigzag_deg) * side
-        ux, uy = self.heading(map, math.copysign(1.0, gap) * gx / slope, math.copysign(1.0, gap) * gy / slope)
+        up = along_border(g, x, y, math.copysign(1.0, gap) * gx / slope, math.copysign(1.0, gap) * gy / slope, step)
+        if up is None:
+            return None
+        ux, uy = along_border(g, x, y, *self.heading(map, *up), step) or up
         ax = x + step * (ux * math.cos(turn) - uy * math.sin(turn))
         ay = y + step * (ux * math.sin(turn) + uy * math.cos(turn))
         ax, ay = min(max(ax, g.xmin), g.xmax), min(max(ay, g.ymin), g.ymax)
+        return self.near(map, estimator, x, y, ax, ay, level_log10, params, rng)
+
+    def across_line(self, map: ProbabilisticMap, d_act: float) -> tuple[float, float] | None:
+        """The unit direction across the line of the vehicle's last ``memory`` own samples (the
+        side alternating with the map's sample count) where they lie on a line (spread across it
+        below ``across_share`` d_act), else None. A plane fitted to samples on a line
+        knows the slope along it only, and its direction is pulled towards the line."""
+        if self.across_share <= 0:
+            return None
+        own = np.flatnonzero(map.column("vehicle") == map.vehicle)[-self.memory:]
+        if own.size < 2:
+            return None
+        pts = np.column_stack((map.column("x")[own], map.column("y")[own]))
+        pts = pts - pts.mean(axis=0)
+        _, sv, vt = np.linalg.svd(pts, full_matrices=True)
+        minor = sv[1] / math.sqrt(own.size) if sv.size > 1 else 0.0
+        if minor >= self.across_share * d_act or sv[0] == 0:
+            return None
+        side = 1.0 if len(map) % 2 else -1.0
+        return side * float(vt[1, 0]), side * float(vt[1, 1])
+
+    @staticmethod
+    def near(map: ProbabilisticMap, estimator: LocalLinearEstimator, x: float, y: float, ax: float, ay: float,
+             level_log10: float, params: Sampling, rng: np.random.Generator):
+        """Stage 1: the ``n_c`` cells nearest the aim ``(ax, ay)`` (m), never the own cell at
+        ``(x, y)``; stage 2: the one whose estimate is closest to the level (eq. 16)."""
+        g = map.grid
         window = Window.around(g, ax, ay, g.dx * 1.5)
         stats = map.stats(window, estimator)
         ys, xs = g.y[window.iy0:window.iy1], g.x[window.ix0:window.ix1]
@@ -375,6 +448,18 @@ class Climb:
         iy, ix = window.iy0 + pick // window.shape[1], window.ix0 + pick % window.shape[1]
         cx, cy = g.centre_of(iy, ix)
         return Proposal(float(cx), float(cy), (int(iy), int(ix)), cand, stats)
+
+
+def along_border(grid, x: float, y: float, ux: float, uy: float, step: float) -> tuple[float, float] | None:
+    """The unit heading ``(ux, uy)`` without the components along which a step of ``step`` m
+    from ``(x, y)`` would leave ``grid``'s area, renormalised; None where less than
+    :data:`CLIMB_BORDER_SHARE` of it is left (the slope leaves the area)."""
+    if not grid.xmin <= x + step * ux <= grid.xmax:
+        ux = 0.0
+    if not grid.ymin <= y + step * uy <= grid.ymax:
+        uy = 0.0
+    n = math.hypot(ux, uy)
+    return (ux / n, uy / n) if n >= CLIMB_BORDER_SHARE else None
 
 
 class TrackingSampler(TwoStageSampler):
@@ -482,7 +567,9 @@ def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = 
 #:   last visited, forgetting tau = 30 min): goes round and comes back; approach mode far from
 #:   the level; teammates on the same level repel (:class:`Spread`);
 #: - ``track-noapproach``: ``track`` without the approach mode;
-#: - ``track-nospread``: ``track`` without the repulsion (what sharing alone does).
+#: - ``track-nospread``: ``track`` without the repulsion (what sharing alone does);
+#: - ``track-climb``: ``track`` with the climb of :class:`Climb` while the level is far out of reach
+#:   (issue 20's plume family; not the default: docs/tracking.md, "The plume family").
 for _name, _factory in {
     "linear": make_linear,
     "linear-straddle": make_linear_straddle,
