@@ -35,16 +35,13 @@ from ..errors import InputError
 from ..plant import step as plant_step
 from .backend import persistent_model, solve_once
 from .cftoc import MILPArrays
-from .mpc import DistributedMPC, SolveInfo, brake_input, quantise
+from .mpc import DistributedMPC, SolveInfo, brake_input
 from .params import MPCParams
 from .subsystem import directions
 
 #: m added to every margin of the plan rules against the solver's tolerances; a solved plan is
 #: re-checked exactly (in floats) with half of it before it is flown
 TOL = 1e-3
-#: m the quantised inputs may move a plan's positions (at most L^2 T^2 / 2 x 7.1e-7 m/s^2, < 1e-4 for
-#: L <= 16 steps of 1 s; beyond, the exact re-check refuses the plan); compatibility keeps this inside delta_k
-QUANTUM_M = 1e-4
 #: faces of the polygon P whose gauge ||w||_P = max_f (f . w) / cos(pi / 16) measures every plan
 #: distance (compatibility, collision, tree links): |w| <= ||w||_P <= |w| / cos(pi / 16). One norm for
 #: all rows, so a pair held exactly at its limit along a face can part again (no gap between the
@@ -192,7 +189,7 @@ def start_warnings(params: MPCParams, starts: np.ndarray) -> list[str]:
                    "guarantee d_col only for pairs that start apart")
     # a tree link's rows hold the plans within d_com - TOL in ||.||_P (>= the Euclidean distance; up to
     # 1 / cos(pi / 16) more along a face normal): a longer start link makes its ends' rows infeasible for ever
-    far = [(i, j) for i, j in spanning_tree(p) if gauge(p[i] - p[j]) > c.d_com - TOL - QUANTUM_M]
+    far = [(i, j) for i, j in spanning_tree(p) if gauge(p[i] - p[j]) > c.d_com - TOL]
     if far:
         out.append(f"{len(far)} links of the start positions' spanning tree are longer than control.d_com = {c.d_com:g} m "
                    f"in the plans' 16-gon norm (e.g. vehicles {far[0][0]} and {far[0][1]}, {d[far[0]]:.6g} m): "
@@ -252,12 +249,24 @@ class PlanBook:
 @dataclass
 class Keep:
     """One neighbour's rows at the instants k = 1..L: ``centre`` (L, 2) and ``bound`` (L,), m.
-    ``outside``: keep ``|p^k - centre_k| >= bound_k``; else ``<= bound_k`` (a tree link)."""
+    ``outside``: keep ``|p^k - centre_k| >= bound_k``; else ``<= bound_k`` (a tree link).
+    ``normal`` (L, 2), for a pair's shared plane (rule 3a): keep ``normal_k . (p^k - centre_k) >=
+    cos(pi/16) bound_k`` on exactly that face (the pair's two ends use opposite normals); without it
+    the row is on the face that separates the own last plan most. ``plan`` (L, 2): the neighbour's
+    plan (for the right-hand rule), ``centre`` when not given."""
 
     vehicle: int
     centre: np.ndarray
     bound: np.ndarray
     outside: bool
+    normal: np.ndarray | None = None
+    plan: np.ndarray | None = None
+
+    def contact(self) -> tuple[np.ndarray, float]:
+        """Where the neighbour is at the first instant and the gauge distance that counts as contact, m."""
+        if self.plan is None:
+            return self.centre[0], float(self.bound[0])
+        return self.plan[0], 2.0 * float(self.bound[0])
 
 
 class PlanCoordinator:
@@ -400,6 +409,9 @@ class PlanCoordinator:
             age = int(np.clip(self.lost_at[j] - s, 1, r.A)) if lost else t - s
             near = bool(near_all[j])
             tree = j in partners and dist[j] >= r.R_t
+            if age == 1 and not lost:  # both current plans known: the pair's shared plane and midpoint
+                out += self._pair_keeps(v, j, self.book.at(v, v, t)[0], plan, near, tree)
+                continue
             if age <= r.A:
                 centre, spread = plan, r.drift(age)
             else:  # too old: j's whole reachable set from its current state
@@ -409,6 +421,25 @@ class PlanCoordinator:
                 out.append(Keep(j, centre, r.d + spread + TOL, True))
             if tree:
                 out.append(Keep(j, centre, r.d_com - spread - TOL, False))
+        return out
+
+    def _pair_keeps(self, v: int, j: int, own: np.ndarray, plan: np.ndarray, near: bool, tree: bool) -> list[Keep]:
+        """Rule 3a/4a (docs/control.md): v holds j's plan of the last step, so both ends of the pair know
+        the same two current plans. Collision: each end keeps ``d / 2 + TOL / 2`` on its side of the plane
+        through their midpoint, normal to the face that separates them most (computed in the pair's
+        canonical order, so both ends use the same plane with opposite normals); each current plan meets
+        it (the pair is >= d apart), so the shifted plan stays feasible. Tree link: each end within
+        ``d_com / 2 - TOL / 2`` of the midpoint."""
+        r = self.rules
+        lo, hi = (own, plan) if v < j else (plan, own)
+        mid = 0.5 * (lo + hi)
+        g = np.argmax((lo - hi) @ self._dirs.T, axis=1)
+        normal = self._dirs[g] if v < j else -self._dirs[g]
+        out = []
+        if near:
+            out.append(Keep(j, mid, np.full(r.L, 0.5 * (r.d + TOL)), True, normal=normal, plan=plan))
+        if tree:
+            out.append(Keep(j, mid, np.full(r.L, 0.5 * (r.d_com - TOL)), False, plan=plan))
         return out
 
     def _reach(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -451,10 +482,11 @@ class PlanCoordinator:
             b = kp.bound * COS_F                                   # (L,)
             proj = (oc - kp.centre) @ F.T                          # (L, FACES): f . (centre_own - c)
             ck = (kp.centre @ F.T)                                 # f . c
-            if kp.outside:  # ||p - c||_P >= bound on the face that separates the own plan most
-                g = np.argmax((own - kp.centre) @ F.T, axis=1)
-                k = np.flatnonzero(proj[np.arange(r.L), g] - slack < b)
-                out.append((k, F[g[k]], b[k] + ck[k, g[k]], np.full(len(k), np.inf)))
+            if kp.outside:  # ||p - c||_P >= bound on the face that separates the own plan most (or the pair's)
+                nrm = kp.normal if kp.normal is not None else F[np.argmax((own - kp.centre) @ F.T, axis=1)]
+                cn = np.einsum("kd,kd->k", nrm, kp.centre)
+                k = np.flatnonzero(np.einsum("kd,kd->k", nrm, oc) - cn - slack < b)
+                out.append((k, nrm[k], b[k] + cn[k], np.full(len(k), np.inf)))
             else:           # ||p - c||_P <= bound: every face
                 k, f = np.nonzero(proj + slack[:, None] > b[:, None])
                 out.append((k, F[f], np.full(len(k), -np.inf), b[k] + ck[k, f]))
@@ -482,16 +514,18 @@ class PlanCoordinator:
         return self._base
 
     def _solve(self, v: int, x, target, own, keeps: list[Keep]):
-        """The own LP with the plan rows; (status, inputs (N, 2) or None, objective). The inputs are
-        quantised (:func:`~nbtrack.control.mpc.quantise`), so the plan does not depend on the basis
-        the persistent LP starts from."""
+        """The own LP with the plan rows; (status, inputs (N, 2) or None, objective). The inputs are the
+        LP's vertex as solved, not rounded to :data:`~nbtrack.control.mpc.INPUT_QUANTUM`: a pair held at
+        its plane sits on the row, and a rounded plan would land up to ~1e-4 m inside it, so the next
+        step's shifted plan would miss the row and a vehicle pressed between two neighbours would fall
+        back for ever (7 % of the vehicle-steps on stress_lattice24 over 5 min). Runs stay a function of
+        their config and seed: the persistent LPs restart cold on the mission's cold-start schedule."""
         c, r, m = self.params.control, self.rules, self._one.milp
         if not np.all(np.isfinite(target)):
             return "no target", None, float("nan")
         tpl = self._template()
         x0 = self._one.initial_state(x[None], target[None])
-        # compatibility kept QUANTUM_M inside delta_k, so the quantised plan still meets it exactly
-        hi = np.concatenate([((own @ self._dirs.T) + (r.deltas[:, None] - QUANTUM_M) * COS_F).ravel(),
+        hi = np.concatenate([((own @ self._dirs.T) + r.deltas[:, None] * COS_F).ravel(),
                              np.tile(self._gdirs @ target, r.L - r.N + 1)])
         rows = self._rows(x, own, keeps)
         cost = np.concatenate([self._cost(x, target, keeps), tpl.c[m.n_cols:]])
@@ -503,7 +537,7 @@ class PlanCoordinator:
             if xs is None:
                 return status, None, float("nan")
             u = xs[m.u_cols].reshape(r.N, 2)
-            return (status, quantise(u), obj) if np.all(np.isfinite(u)) else (status, None, float("nan"))
+            return (status, u, obj) if np.all(np.isfinite(u)) else (status, None, float("nan"))
         ks = np.concatenate([k for k, *_ in rows]) if rows else np.zeros(0, dtype=int)
         dirs = np.vstack([f for _, f, *_ in rows]) if rows else np.zeros((0, 2))
         lo = np.concatenate([a for *_, a, _ in rows]) if rows else np.zeros(0)
@@ -519,7 +553,7 @@ class PlanCoordinator:
         u = res.x[m.u_cols].reshape(r.N, 2)
         if not np.all(np.isfinite(u)):
             return res.status, None, float("nan")
-        return res.status, quantise(u), res.objective
+        return res.status, u, res.objective
 
     def _cost(self, x: np.ndarray, target: np.ndarray, keeps: list[Keep]) -> np.ndarray:
         """The own LP's cost (eq. 13 for one vehicle), plus the right-hand rule when a neighbour's plan
@@ -532,9 +566,10 @@ class PlanCoordinator:
         dist = float(np.hypot(*to))
         blocked = False
         for kp in keeps:
-            w = kp.centre[0] - x[:2]
+            at, contact = kp.contact()
+            w = at - x[:2]
             nw = float(np.hypot(*w))
-            if kp.outside and dist > 0 and nw < kp.bound[0] + BLOCK_M and float(w @ to) > 0.5 * nw * dist:
+            if kp.outside and dist > 0 and nw < contact + BLOCK_M and float(w @ to) > 0.5 * nw * dist:
                 blocked = True
                 break
         if not blocked:
@@ -549,10 +584,16 @@ class PlanCoordinator:
         if np.any(gauge(pos - own) > self.rules.deltas + 1e-6):
             return False
         for kp in keeps:
+            # a pair's shared rows give each end half of the pair's TOL (its own TOL / 4 to spare)
+            spare = 0.25 * TOL if kp.plan is not None else 0.5 * TOL
+            if kp.normal is not None:
+                if np.any(np.einsum("kd,kd->k", kp.normal, pos - kp.centre) < (kp.bound - spare) * COS_F):
+                    return False
+                continue
             d = gauge(pos - kp.centre)
-            if kp.outside and np.any(d < kp.bound - 0.5 * TOL):
+            if kp.outside and np.any(d < kp.bound - spare):
                 return False
-            if not kp.outside and np.any(d > kp.bound + 0.5 * TOL):
+            if not kp.outside and np.any(d > kp.bound + spare):
                 return False
         return True
 
@@ -579,7 +620,7 @@ class BoundLP:
     """One vehicle's persistent LP of its bound steps: the template (own LP, compatibility, tail
     distances) plus ``slots`` spare rows per instant for the collision rows; per step only x^0, the
     right-hand sides, the cost and the spare rows' coefficients and bounds change, and the dual
-    simplex starts from the last basis (results are quantised, so they do not depend on it)."""
+    simplex starts from the last basis (dropped at the mission's cold starts, so a run resumes bit for bit)."""
 
     def __init__(self, tpl: MILPArrays, pos_map: np.ndarray, slots: int, time_limit: float, n_base_rows: int):
         L, n_cols = pos_map.shape[0], tpl.n_cols
