@@ -136,6 +136,67 @@ def test_a_pair_started_inside_d_col_plus_delta_parts_and_passes():
     assert states[0, 0] > 5100 and states[1, 0] < 4900  # they passed each other
 
 
+def fly_pressed(n=5, steps=60):
+    """``n`` vehicles in a row 30 m apart, all sent to the middle one's start: they press together."""
+    params = MPCParams(Control(plans="on"))
+    states = np.array([[5000.0 + 30.0 * i, 5000.0, 0, 0] for i in range(n)])
+    targets = np.tile(states[n // 2, :2], (n, 1))
+    co = PlanCoordinator(DistributedMPC(params), states[:, :2])
+    alive, low, iu = np.ones(n, dtype=bool), np.inf, np.triu_indices(n, 1)
+    for _ in range(steps):
+        co.deliver([list(range(n))])
+        u, _ = co.fly(states, states, targets, alive)
+        pos = np.array([states[:, :2] + t * states[:, 2:] + 0.5 * t * t * u for t in np.linspace(0, 1, 21)])
+        d = np.hypot(*(pos[:, :, None] - pos[:, None, :]).transpose(3, 0, 1, 2))
+        low = min(low, float(d[:, iu[0], iu[1]].min()))
+        states = plant_step(states, u, 1.0)
+    return co, states, low, params
+
+
+def test_vehicles_pressed_together_keep_solving():
+    # with every plan known fresh, the shifted own plan meets the pair's plane rows, so pressing never
+    # makes a solve infeasible (rounded inputs put pressed pairs inside the row: 160 of 300 fell back)
+    co, states, low, params = fly_pressed()
+    assert co.counts["bound_steps"] == 300 and co.counts["plan_fallbacks"] == 0
+    assert low >= params.control.d_col - 1e-6
+    gaps = np.hypot(*np.diff(states[:, :2], axis=0).T)
+    assert gaps.max() < params.control.d_col_at_steps + 1.0  # packed to their limit, not held apart by margins
+
+
+def test_the_shifted_own_plan_meets_every_pair_row(field, monkeypatch):
+    # rule 3a's recursive feasibility, on a dense mission with 30 % drops (pairs with a stale plan use the
+    # margin rule): the own last plan meets every pair row, step after step
+    seen = []
+    real = PlanCoordinator._keeps
+
+    def checked(self, v, x, *a):
+        keeps = real(self, v, x, *a)
+        own = self.book.at(v, v, self.k)[0]
+        for kp in keeps:
+            if kp.plan is not None:
+                seen.append(kp)
+                assert self._check(own, own, [kp]), (self.k, v, kp.vehicle)
+        return keeps
+
+    monkeypatch.setattr(PlanCoordinator, "_keeps", checked)
+    scn = dense(n=8, seconds=20.0, faults={"message_drop": 0.3})
+    m = fly_checked(scn, field)
+    assert len(seen) > 100
+    assert_safe(m, scn)
+
+
+def test_a_pair_shares_one_plane():
+    params = MPCParams(Control(plans="on"))
+    co = PlanCoordinator(DistributedMPC(params), np.array([[0.0, 0.0], [17.3, 21.1]]))
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(co.rules.L, 2)) * 3, rng.normal(size=(co.rules.L, 2)) * 3 + [17.3, 21.1]
+    (ka,), (kb,) = co._pair_keeps(0, 1, a, b, True, False), co._pair_keeps(1, 0, b, a, True, False)
+    assert np.array_equal(ka.centre, kb.centre) and np.array_equal(ka.normal, -kb.normal)
+    assert co._check(a, a, [ka]) and co._check(b, b, [kb])   # each current plan is on its side
+    gap = np.einsum("kd,kd->k", ka.normal, a - b)
+    assert np.all(gap >= params.control.d_col_at_steps)
+
+
 def test_rules_drift_tail_and_limits():
     params = MPCParams(Control())
     r = PlanRules.of(params)
