@@ -106,7 +106,7 @@ class PlanRules:
         rho = (N + K) * c.v_max * T
         d = c.d_col_at_steps / COS_F   # ||w||_P >= d  =>  |w| >= d_col_at_steps
         A = c.plan_max_age
-        R_c = 2 * rho + c.d_col_at_steps + TOL     # Euclidean: ||w||_P >= |w|
+        R_c = 2 * rho + d + TOL     # farther apart, two plans are >= d + TOL apart (Euclidean, so in ||.||_P)
         R_h = R_c + 2 * c.v_max * T * (A - 1)
         d_com = c.d_com                             # ||w||_P <= d_com  =>  |w| <= d_com
         R_t = (d_com - A * c.plan_delta - TOL) * COS_F - 2 * rho
@@ -253,7 +253,9 @@ class Keep:
     ``normal`` (L, 2), for a pair's shared plane (rule 3a): keep ``normal_k . (p^k - centre_k) >=
     cos(pi/16) bound_k`` on exactly that face (the pair's two ends use opposite normals); without it
     the row is on the face that separates the own last plan most. ``plan`` (L, 2): the neighbour's
-    plan (for the right-hand rule), ``centre`` when not given."""
+    plan (for the right-hand rule), ``centre`` when not given. ``limit`` (L,): what the exact re-check
+    demands (a pair's rows: the pair's claim, which the row ``bound`` may exceed); without it the
+    re-check allows ``bound`` less TOL / 2."""
 
     vehicle: int
     centre: np.ndarray
@@ -261,12 +263,13 @@ class Keep:
     outside: bool
     normal: np.ndarray | None = None
     plan: np.ndarray | None = None
+    limit: np.ndarray | None = None
 
     def contact(self) -> tuple[np.ndarray, float]:
         """Where the neighbour is at the first instant and the gauge distance that counts as contact, m."""
         if self.plan is None:
             return self.centre[0], float(self.bound[0])
-        return self.plan[0], 2.0 * float(self.bound[0])
+        return self.plan[0], 2.0 * float(self.limit[0])
 
 
 class PlanCoordinator:
@@ -436,10 +439,15 @@ class PlanCoordinator:
         g = np.argmax((lo - hi) @ self._dirs.T, axis=1)
         normal = self._dirs[g] if v < j else -self._dirs[g]
         out = []
+        # a row never asks more than the own last plan has (half the pair's gap), so that plan stays
+        # feasible exactly; the re-check holds every flown plan to the pair's claim (half of d + TOL / 2)
         if near:
-            out.append(Keep(j, mid, np.full(r.L, 0.5 * (r.d + TOL)), True, normal=normal, plan=plan))
+            have = np.einsum("kd,kd->k", normal, own - mid) / COS_F
+            out.append(Keep(j, mid, np.minimum(0.5 * (r.d + TOL), have), True, normal=normal, plan=plan,
+                            limit=np.full(r.L, 0.5 * r.d + 0.25 * TOL)))
         if tree:
-            out.append(Keep(j, mid, np.full(r.L, 0.5 * (r.d_com - TOL)), False, plan=plan))
+            out.append(Keep(j, mid, np.maximum(0.5 * (r.d_com - TOL), gauge(own - mid)), False, plan=plan,
+                            limit=np.full(r.L, 0.5 * r.d_com - 0.25 * TOL)))
         return out
 
     def _reach(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -584,16 +592,15 @@ class PlanCoordinator:
         if np.any(gauge(pos - own) > self.rules.deltas + 1e-6):
             return False
         for kp in keeps:
-            # a pair's shared rows give each end half of the pair's TOL (its own TOL / 4 to spare)
-            spare = 0.25 * TOL if kp.plan is not None else 0.5 * TOL
+            limit = kp.limit if kp.limit is not None else kp.bound + (-0.5 if kp.outside else 0.5) * TOL
             if kp.normal is not None:
-                if np.any(np.einsum("kd,kd->k", kp.normal, pos - kp.centre) < (kp.bound - spare) * COS_F):
+                if np.any(np.einsum("kd,kd->k", kp.normal, pos - kp.centre) < limit * COS_F):
                     return False
                 continue
             d = gauge(pos - kp.centre)
-            if kp.outside and np.any(d < kp.bound - spare):
+            if kp.outside and np.any(d < limit):
                 return False
-            if not kp.outside and np.any(d > kp.bound + spare):
+            if not kp.outside and np.any(d > limit):
                 return False
         return True
 
