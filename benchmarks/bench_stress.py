@@ -8,7 +8,7 @@ Each run writes its results folder (a temporary one unless ``--keep DIR``) and r
 and inputs at 21 instants per step (the double integrator, :func:`nbtrack.plant.positions_during`),
 over the vehicles alive at that step. Printed per run: that distance (and at the steps), the share of
 steps whose communication graph is connected (``metrics.json``), time-limit hits, fallbacks (and their
-share of the vehicle-steps), ms of wall time per vehicle-step, and the load average.
+share of the vehicle-steps), the share of vehicle-steps at rest (held by others), ms of wall time per vehicle-step, and the load average.
 """
 
 from __future__ import annotations
@@ -36,6 +36,15 @@ def seeds(text: str) -> list[int]:
         lo, _, hi = part.partition("-")
         out += list(range(int(lo), int(hi or lo) + 1))
     return out
+
+
+def at_rest_share(path: Path, n: int, speed: float = 0.1) -> float:
+    """Share of the live vehicle-steps at which a vehicle stood (speed < ``speed`` m/s), from
+    trajectories.csv: the samplers always send a vehicle on, so a vehicle at rest is one held by others."""
+    data = np.loadtxt(path, delimiter=",", skiprows=1, usecols=range(8))
+    v = data[:, 4:6]
+    live = np.isfinite(v).all(axis=1)
+    return float(np.mean(np.hypot(*v[live].T) < speed)) if live.any() else float("nan")
 
 
 def between_steps_from_csv(path: Path, n: int) -> tuple[float, float]:
@@ -74,6 +83,7 @@ def run_one(name: str, seed: int, minutes: float, field, keep: Path | None) -> d
     solves = m["mpc"]["solves"]
     row = {"scenario": name, "seed": seed, "minutes": minutes, "n": n,
            "min_between_m": between, "min_at_steps_m": at_steps, "d_col_m": scn.control.d_col,
+           "at_rest_share": at_rest_share(out / "trajectories.csv", n),
            "connected_share": m["connectivity_share"] if "connectivity_share" in m else None,
            "time_limit_hits": m["mpc"]["time_limit_hits"], "fallbacks": m["mpc"]["fallbacks"],
            "fallback_share": m["mpc"]["fallbacks"] / max(solves, 1),
@@ -94,14 +104,14 @@ def main() -> None:
     keep = Path(args.keep) if args.keep else None
     rows = []
     print("scenario seed n | min between / at steps (m) | connected | time-limit hits | fallbacks (share) | "
-          "ms/vehicle-step | samples | load")
+          "at rest | ms/vehicle-step | samples | load")
     for name in args.scenarios.split(","):
         for seed in seeds(args.seeds):
             r = run_one(name, seed, args.minutes, field, keep)
             rows.append(r)
             print(f"{name} {seed} {r['n']} | {r['min_between_m']:.2f} / {r['min_at_steps_m']:.2f} | "
                   f"{r['connected_share']} | {r['time_limit_hits']} | {r['fallbacks']} ({r['fallback_share']:.2%}) | "
-                  f"{r['ms_per_vehicle_step']:.2f} | {r['samples']} | {r['load']:.1f}", flush=True)
+                  f"{r['at_rest_share']:.1%} | {r['ms_per_vehicle_step']:.2f} | {r['samples']} | {r['load']:.1f}", flush=True)
             if args.json:
                 Path(args.json).write_text(json.dumps(rows, indent=1))
 
