@@ -9,10 +9,12 @@ and the argument; in short, at step t vehicle i:
   some plan ``P_j^s`` (stamp s <= t - 1, age a = t - s) that reached it;
 - is *bound* when some vehicle is within ``R_h`` of it or a spanning-tree partner beyond ``R_th``;
   a bound vehicle solves its own LP with (i) compatibility ``|p_i^k - P_i^{t-1}(k)| <= delta_k`` at
-  every instant, (ii) for every j within ``R_c``: ``|p_i^k - P_j^s(k)| >= d + S_k(a) + TOL``, or, for a
-  plan older than ``A`` steps, against j's whole reachable set, and (iii) for tree partners
-  ``|p_i^k - P_j^s(k)| <= d_com - S_k(a) - TOL``; ``S_k(a) = sum_{m<a} delta_{k+m}`` is how far j's
-  plan can have moved since s;
+  every instant, (ii) for every j within ``R_c``: if i holds j's plan of the last step, i keeps d / 2
+  on its side of the plane through the midpoint of the two current plans (j does the same with the
+  same plane), else ``|p_i^k - P_j^s(k)| >= d + S_k(a) + TOL``, or, for a plan older than ``A``
+  steps, against j's whole reachable set, and (iii) for tree partners within d_com / 2 of that
+  midpoint, else ``|p_i^k - P_j^s(k)| <= d_com - S_k(a) - TOL``; ``S_k(a) = sum_{m<a} delta_{k+m}``
+  is how far j's plan can have moved since s;
 - a free vehicle (nobody near) solves exactly today's problem (:class:`~nbtrack.control.mpc.DistributedMPC`);
 - an infeasible or failed solve, or a plan that fails the exact re-check, follows the own
   communicated plan (shifted); it never raises.
@@ -430,9 +432,10 @@ class PlanCoordinator:
         """Rule 3a/4a (docs/control.md): v holds j's plan of the last step, so both ends of the pair know
         the same two current plans. Collision: each end keeps ``d / 2 + TOL / 2`` on its side of the plane
         through their midpoint, normal to the face that separates them most (computed in the pair's
-        canonical order, so both ends use the same plane with opposite normals); each current plan meets
-        it (the pair is >= d apart), so the shifted plan stays feasible. Tree link: each end within
-        ``d_com / 2 - TOL / 2`` of the midpoint."""
+        canonical order, so both ends use the same plane with opposite normals), or as much as its own
+        last plan has if that is less (never below ``d / 2 + TOL / 4``, the pair being >= d + TOL / 2
+        apart): so the shifted plan stays feasible. Tree link: each end within ``d_com / 2 - TOL / 2``
+        of the midpoint, or as far as its own last plan is."""
         r = self.rules
         lo, hi = (own, plan) if v < j else (plan, own)
         mid = 0.5 * (lo + hi)
