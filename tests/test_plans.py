@@ -172,10 +172,9 @@ def test_the_shifted_own_plan_meets_every_pair_row(field, monkeypatch):
     def checked(self, v, x, *a):
         keeps = real(self, v, x, *a)
         own = self.book.at(v, v, self.k)[0]
-        for kp in keeps:
-            if kp.plan is not None:
-                seen.append(kp)
-                assert self._check(own, own, [kp]), (self.k, v, kp.vehicle)
+        pair = keeps.take(keeps.shared)
+        seen.extend(pair.vehicle.tolist())
+        assert self._check(own, own, pair), (self.k, v, pair.vehicle)
         return keeps
 
     monkeypatch.setattr(PlanCoordinator, "_keeps", checked)
@@ -190,10 +189,11 @@ def test_a_pair_shares_one_plane():
     co = PlanCoordinator(DistributedMPC(params), np.array([[0.0, 0.0], [17.3, 21.1]]))
     rng = np.random.default_rng(3)
     a, b = rng.normal(size=(co.rules.L, 2)) * 3, rng.normal(size=(co.rules.L, 2)) * 3 + [17.3, 21.1]
-    (ka,), (kb,) = co._pair_keeps(0, 1, a, b, True, False), co._pair_keeps(1, 0, b, a, True, False)
+    yes, no = np.array([True]), np.array([False])
+    (ka,), (kb,) = co._pair_keeps(0, [1], a, b[None], yes, no), co._pair_keeps(1, [0], b, a[None], yes, no)
     assert np.array_equal(ka.centre, kb.centre) and np.array_equal(ka.normal, -kb.normal)
-    assert co._check(a, a, [ka]) and co._check(b, b, [kb])   # each current plan is on its side
-    gap = np.einsum("kd,kd->k", ka.normal, a - b)
+    assert co._check(a, a, ka) and co._check(b, b, kb)   # each current plan is on its side
+    gap = np.einsum("kd,kd->k", ka.normal[0], a - b)
     assert np.all(gap >= params.control.d_col_at_steps)
 
 

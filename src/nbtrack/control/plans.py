@@ -216,6 +216,17 @@ class PlanBook:
         idx = np.clip(t + np.arange(self.L) - s, 0, self.L - 1)
         return self.versions[j][s][idx], s
 
+    def stack(self, i: int, js, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """The plans of the vehicles ``js`` (m,) as i holds them, at the instants t + 1 .. t + L
+        (m, L, 2), and their stamps (m,)."""
+        js = np.asarray(js, dtype=np.int64)
+        s = self.held[i, js]
+        if not len(js):
+            return np.zeros((0, self.L, 2)), s
+        plans = np.stack([self.versions[j][sj] for j, sj in zip(js.tolist(), s.tolist())])
+        idx = np.clip(t + np.arange(self.L)[None, :] - s[:, None], 0, self.L - 1)
+        return plans[np.arange(len(js))[:, None], idx], s
+
     def publish(self, j: int, stamp: int, positions: np.ndarray) -> None:
         """j's new plan (positions at stamp + 1 .. stamp + L); j holds it at once."""
         self.versions[j][int(stamp)] = np.asarray(positions, dtype=float).reshape(self.L, 2).copy()
@@ -249,29 +260,57 @@ class PlanBook:
 
 
 @dataclass
-class Keep:
-    """One neighbour's rows at the instants k = 1..L: ``centre`` (L, 2) and ``bound`` (L,), m.
-    ``outside``: keep ``|p^k - centre_k| >= bound_k``; else ``<= bound_k`` (a tree link).
-    ``normal`` (L, 2), for a pair's shared plane (rule 3a): keep ``normal_k . (p^k - centre_k) >=
-    cos(pi/16) bound_k`` on exactly that face (the pair's two ends use opposite normals); without it
-    the row is on the face that separates the own last plan most. ``plan`` (L, 2): the neighbour's
-    plan (for the right-hand rule), ``centre`` when not given. ``limit`` (L,): what the exact re-check
-    demands (a pair's rows: the pair's claim, which the row ``bound`` may exceed); without it the
-    re-check allows ``bound`` less TOL / 2."""
+class Keeps:
+    """Every neighbour's rows of one bound step, batched over M keeps at the instants k = 1..L, m.
 
-    vehicle: int
-    centre: np.ndarray
-    bound: np.ndarray
-    outside: bool
-    normal: np.ndarray | None = None
-    plan: np.ndarray | None = None
-    limit: np.ndarray | None = None
+    ``outside[m]``: keep ``||p^k - centre||_P >= bound`` as one half-plane ``normal . (p^k - centre) >=
+    cos(pi/16) bound`` (``normal``: the pair's shared face for a fresh pair, rule 3a; else the face that
+    separates the own last plan most, rule 3b); else ``||p^k - centre||_P <= bound`` on every face (a
+    tree link). ``limit``: what the exact re-check demands; ``shared[m]``: a fresh pair's rows (the plane
+    re-checked as that half-plane, the others in ||.||_P). ``ahead`` (M, 2) and ``contact`` (M,): where
+    the neighbour is at the first instant and the gauge distance that counts as contact (the right-hand
+    rule)."""
 
-    def contact(self) -> tuple[np.ndarray, float]:
-        """Where the neighbour is at the first instant and the gauge distance that counts as contact, m."""
-        if self.plan is None:
-            return self.centre[0], float(self.bound[0])
-        return self.plan[0], 2.0 * float(self.limit[0])
+    vehicle: np.ndarray   # (M,)
+    centre: np.ndarray    # (M, L, 2)
+    bound: np.ndarray     # (M, L)
+    limit: np.ndarray     # (M, L)
+    outside: np.ndarray   # (M,) bool
+    shared: np.ndarray    # (M,) bool
+    normal: np.ndarray    # (M, L, 2); zeros for tree links
+    ahead: np.ndarray     # (M, 2)
+    contact: np.ndarray   # (M,)
+
+    def __len__(self) -> int:
+        return len(self.vehicle)
+
+    @classmethod
+    def of(cls, vehicle, centre, bound, limit, outside: bool, shared: bool, normal=None, ahead=None, contact=None):
+        """M keeps of one kind; ``centre`` (M, L, 2), ``bound``/``limit`` broadcast to (M, L)."""
+        centre = np.asarray(centre, dtype=float)
+        M, L = centre.shape[:2]
+        full = lambda a: np.broadcast_to(np.asarray(a, dtype=float), (M, L)).copy()
+        return cls(np.asarray(vehicle, dtype=np.int64).reshape(M), centre, full(bound), full(limit),
+                   np.full(M, outside), np.full(M, shared),
+                   np.zeros((M, L, 2)) if normal is None else np.asarray(normal, dtype=float),
+                   centre[:, 0].copy() if ahead is None else np.asarray(ahead, dtype=float).reshape(M, 2),
+                   np.zeros(M) if contact is None else np.broadcast_to(np.asarray(contact, dtype=float), (M,)).copy())
+
+    @classmethod
+    def join(cls, parts: list["Keeps"], L: int) -> "Keeps":
+        """The keeps of ``parts`` in the order of their vehicles (each vehicle's collision keep before its
+        tree link), the order of the LP's rows."""
+        parts = [k for k in parts if len(k)]
+        if not parts:
+            return cls(np.zeros(0, dtype=np.int64), np.zeros((0, L, 2)), np.zeros((0, L)), np.zeros((0, L)),
+                       np.zeros(0, dtype=bool), np.zeros(0, dtype=bool), np.zeros((0, L, 2)), np.zeros((0, 2)),
+                       np.zeros(0))
+        cat = {f: np.concatenate([getattr(k, f) for k in parts]) for f in cls.__dataclass_fields__}
+        order = np.lexsort((~cat["outside"], cat["vehicle"]))
+        return cls(**{f: a[order] for f, a in cat.items()})
+
+    def take(self, mask) -> "Keeps":
+        return Keeps(**{f: getattr(self, f)[mask] for f in self.__dataclass_fields__})
 
 
 class PlanCoordinator:
@@ -402,55 +441,69 @@ class PlanCoordinator:
         return pos
 
     # --- the rows -------------------------------------------------------------------------------------
-    def _keeps(self, v: int, x, seen, dist, alive, partners, t: int) -> list[Keep]:
+    def _keeps(self, v: int, x, seen, dist, alive, partners, t: int) -> Keeps:
         r = self.rules
-        out = []
         near_all = dist <= r.R_c
         near_all[v] = False
-        for j in sorted(set(np.flatnonzero(near_all).tolist()) | {j for j in partners if dist[j] >= r.R_t}):
-            lost = not alive[j]
-            plan, s = self.book.at(v, j, t)
-            # a lost vehicle never replans again: honour its last plan with the drift it had time for
-            age = int(np.clip(self.lost_at[j] - s, 1, r.A)) if lost else t - s
-            near = bool(near_all[j])
-            tree = j in partners and dist[j] >= r.R_t
-            if age == 1 and not lost:  # both current plans known: the pair's shared plane and midpoint
-                out += self._pair_keeps(v, j, self.book.at(v, v, t)[0], plan, near, tree)
-                continue
-            if age <= r.A:
-                centre, spread = plan, r.drift(age)
-            else:  # too old: j's whole reachable set from its current state
-                centre, spread = self._reach(np.asarray(seen[j], dtype=float))
-                self.counts["reach_set_rows"] += 1
-            if near:
-                out.append(Keep(j, centre, r.d + spread + TOL, True))
-            if tree:
-                out.append(Keep(j, centre, r.d_com - spread - TOL, False))
+        links = {j for j in partners if dist[j] >= r.R_t}
+        js = np.array(sorted(set(np.flatnonzero(near_all).tolist()) | links), dtype=np.int64)
+        own = self.book.at(v, v, t)[0]
+        plans, stamps = self.book.stack(v, js, t)
+        near, tree, lost = near_all[js], np.isin(js, list(links)), ~alive[js]
+        fresh = (stamps == t - 1) & ~lost   # both current plans known: the pair's shared plane and midpoint
+        parts = self._pair_keeps(v, js[fresh], own, plans[fresh], near[fresh], tree[fresh])
+        for m in np.flatnonzero(~fresh):
+            parts += self._stale_keeps(int(js[m]), own, plans[m], int(stamps[m]), bool(lost[m]), seen,
+                                       bool(near[m]), bool(tree[m]), t)
+        return Keeps.join(parts, r.L)
+
+    def _stale_keeps(self, j: int, own, plan, s: int, lost: bool, seen, near: bool, tree: bool, t: int) -> list[Keeps]:
+        """Rules 3b/4b: j's plan of stamp s, with the drift it may have had since (a lost vehicle never
+        replans again: its last plan with the drift it had time for), or j's reachable set when too old."""
+        r = self.rules
+        age = int(np.clip(self.lost_at[j] - s, 1, r.A)) if lost else t - s
+        if age <= r.A:
+            centre, spread = plan, r.drift(age)
+        else:  # too old: j's whole reachable set from its current state
+            centre, spread = self._reach(np.asarray(seen[j], dtype=float))
+            self.counts["reach_set_rows"] += 1
+        out = []
+        if near:
+            bound = r.d + spread + TOL
+            normal = self._dirs[np.argmax((own - centre) @ self._dirs.T, axis=1)]
+            out.append(Keeps.of([j], centre[None], bound, bound - 0.5 * TOL, True, False, normal[None],
+                                contact=bound[0]))
+        if tree:
+            bound = r.d_com - spread - TOL
+            out.append(Keeps.of([j], centre[None], bound, bound + 0.5 * TOL, False, False))
         return out
 
-    def _pair_keeps(self, v: int, j: int, own: np.ndarray, plan: np.ndarray, near: bool, tree: bool) -> list[Keep]:
-        """Rule 3a/4a (docs/control.md): v holds j's plan of the last step, so both ends of the pair know
-        the same two current plans. Collision: each end keeps ``d / 2 + TOL / 2`` on its side of the plane
-        through their midpoint, normal to the face that separates them most (computed in the pair's
-        canonical order, so both ends use the same plane with opposite normals), or as much as its own
-        last plan has if that is less (never below ``d / 2 + TOL / 4``, the pair being >= d + TOL / 2
-        apart): so the shifted plan stays feasible. Tree link: each end within ``d_com / 2 - TOL / 2``
-        of the midpoint, or as far as its own last plan is."""
+    def _pair_keeps(self, v: int, js, own: np.ndarray, plans: np.ndarray, near, tree) -> list[Keeps]:
+        """Rules 3a/4a (docs/control.md) for the vehicles ``js`` (m,) whose plans of the last step v holds,
+        ``plans`` (m, L, 2): both ends of each pair know the same two current plans. Collision: each end
+        keeps ``d / 2 + TOL / 2`` on its side of the plane through their midpoint, normal to the face that
+        separates them most (computed elementwise in the pair's index order, so both ends use the same
+        plane with opposite normals), or as much as its own last plan has if that is less (never below
+        ``d / 2 + TOL / 4``, the pair being >= d + TOL / 2 apart): so the shifted plan stays feasible.
+        Tree link: each end within ``d_com / 2 - TOL / 2`` of the midpoint, or as far as its own last plan is."""
         r = self.rules
-        lo, hi = (own, plan) if v < j else (plan, own)
-        mid = 0.5 * (lo + hi)
-        g = np.argmax((lo - hi) @ self._dirs.T, axis=1)
-        normal = self._dirs[g] if v < j else -self._dirs[g]
+        js, near, tree = np.asarray(js, dtype=np.int64), np.asarray(near, dtype=bool), np.asarray(tree, dtype=bool)
+        first = (v < js)[:, None, None]
+        w = np.where(first, own[None] - plans, plans - own[None])          # lo - hi, the same bits at both ends
+        s, c = directions(FACES)
+        g = np.argmax(w[..., :1] * s + w[..., 1:] * c, axis=-1)            # (m, L)
+        mid = 0.5 * (own[None] + plans)
+        normal = self._dirs[g] * np.where(first, 1.0, -1.0)
         out = []
         # a row never asks more than the own last plan has (half the pair's gap), so that plan stays
         # feasible exactly; the re-check holds every flown plan to the pair's claim (half of d + TOL / 2)
-        if near:
-            have = np.einsum("kd,kd->k", normal, own - mid) / COS_F
-            out.append(Keep(j, mid, np.minimum(0.5 * (r.d + TOL), have), True, normal=normal, plan=plan,
-                            limit=np.full(r.L, 0.5 * r.d + 0.25 * TOL)))
-        if tree:
-            out.append(Keep(j, mid, np.maximum(0.5 * (r.d_com - TOL), gauge(own - mid)), False, plan=plan,
-                            limit=np.full(r.L, 0.5 * r.d_com - 0.25 * TOL)))
+        if near.any():
+            have = np.einsum("mkd,mkd->mk", normal[near], own[None] - mid[near]) / COS_F
+            out.append(Keeps.of(js[near], mid[near], np.minimum(0.5 * (r.d + TOL), have), 0.5 * r.d + 0.25 * TOL,
+                                True, True, normal[near], plans[near, 0], r.d + 0.5 * TOL))
+        if tree.any():
+            out.append(Keeps.of(js[tree], mid[tree], np.maximum(0.5 * (r.d_com - TOL), gauge(own[None] - mid[tree])),
+                                0.5 * r.d_com - 0.25 * TOL, False, True, ahead=plans[tree, 0]))
         return out
 
     def _reach(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -481,27 +534,29 @@ class PlanCoordinator:
                 M[k - 1, 0, xc[r.N, 2]] = M[k - 1, 1, xc[r.N, 3]] = g
         return M
 
-    def _rows(self, x, own, keeps: list[Keep]):
-        """The plan rows of one step beyond compatibility: per keep, (instants k (0-based), directions
-        (k, 2), lower, upper), every row ``lower <= f . p^k <= upper``; rows every reachable position
-        meets are left out."""
+    def _rows(self, x, keeps: Keeps):
+        """The plan rows of one step beyond compatibility, in the keeps' order (and by instant within a
+        keep): instants k (0-based), directions (R, 2), lower, upper; every row ``lower <= f . p^k <=
+        upper``. Rows every reachable position meets are left out."""
         r, F = self.rules, self._dirs
         oc, orad = self._reach(x)  # the own reachable discs (radius in ||.||_P), to skip idle rows
         slack = orad * COS_F
-        out = []
-        for kp in keeps:
-            b = kp.bound * COS_F                                   # (L,)
-            proj = (oc - kp.centre) @ F.T                          # (L, FACES): f . (centre_own - c)
-            ck = (kp.centre @ F.T)                                 # f . c
-            if kp.outside:  # ||p - c||_P >= bound on the face that separates the own plan most (or the pair's)
-                nrm = kp.normal if kp.normal is not None else F[np.argmax((own - kp.centre) @ F.T, axis=1)]
-                cn = np.einsum("kd,kd->k", nrm, kp.centre)
-                k = np.flatnonzero(np.einsum("kd,kd->k", nrm, oc) - cn - slack < b)
-                out.append((k, nrm[k], b[k] + cn[k], np.full(len(k), np.inf)))
-            else:           # ||p - c||_P <= bound: every face
-                k, f = np.nonzero(proj + slack[:, None] > b[:, None])
-                out.append((k, F[f], np.full(len(k), -np.inf), b[k] + ck[k, f]))
-        return out
+        parts = []   # (keep index, k, dirs, lower, upper)
+        out = np.flatnonzero(keeps.outside)
+        if out.size:  # one half-plane per instant: normal . p >= cos(pi/16) bound + normal . c
+            nrm, b = keeps.normal[out], keeps.bound[out] * COS_F
+            cn = np.einsum("mkd,mkd->mk", nrm, keeps.centre[out])
+            m, k = np.nonzero(np.einsum("mkd,kd->mk", nrm, oc) - cn - slack < b)
+            parts.append((out[m], k, nrm[m, k], b[m, k] + cn[m, k], np.full(len(k), np.inf)))
+        for m in np.flatnonzero(~keeps.outside):  # ||p - c||_P <= bound: every face
+            centre, b = keeps.centre[m], keeps.bound[m] * COS_F
+            k, f = np.nonzero((oc - centre) @ F.T + slack[:, None] > b[:, None])
+            parts.append((np.full(len(k), m), k, F[f], np.full(len(k), -np.inf), b[k] + (centre @ F.T)[k, f]))
+        if not parts:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+        idx, ks, dirs, lo, up = (np.concatenate(a) for a in zip(*parts))
+        order = np.argsort(idx, kind="stable")
+        return ks[order], dirs[order], lo[order], up[order]
 
     def _template(self) -> MILPArrays:
         """The own LP with the rows every bound step has: compatibility (L x 16, right-hand sides per
@@ -524,7 +579,7 @@ class PlanCoordinator:
                 integrality=np.concatenate([m.integrality, np.zeros(nt, dtype=m.integrality.dtype)]))
         return self._base
 
-    def _solve(self, v: int, x, target, own, keeps: list[Keep]):
+    def _solve(self, v: int, x, target, own, keeps: Keeps):
         """The own LP with the plan rows; (status, inputs (N, 2) or None, objective). The inputs are the
         LP's vertex as solved, not rounded to :data:`~nbtrack.control.mpc.INPUT_QUANTUM`: a pair held at
         its plane sits on the row, and a rounded plan would land up to ~1e-4 m inside it, so the next
@@ -538,21 +593,17 @@ class PlanCoordinator:
         x0 = self._one.initial_state(x[None], target[None])
         hi = np.concatenate([((own @ self._dirs.T) + r.deltas[:, None] * COS_F).ravel(),
                              np.tile(self._gdirs @ target, r.L - r.N + 1)])
-        rows = self._rows(x, own, keeps)
+        ks, dirs, lo, up = self._rows(x, keeps)
         cost = np.concatenate([self._cost(x, target, keeps), tpl.c[m.n_cols:]])
-        if all(kp.outside for kp in keeps):  # the usual case: the vehicle's persistent LP
+        if keeps.outside.all():  # the usual case: the vehicle's persistent LP
             lp = self._lps.get(v)
             if lp is None:
                 lp = self._lps[v] = BoundLP(tpl, self._pos_map, self.n - 1, c.time_limit, m.n_rows)
-            status, xs, obj = lp.solve(x0, hi, cost, rows)
+            status, xs, obj = lp.solve(x0, hi, cost, ks, dirs, lo, up)
             if xs is None:
                 return status, None, float("nan")
             u = xs[m.u_cols].reshape(r.N, 2)
             return (status, u, obj) if np.all(np.isfinite(u)) else (status, None, float("nan"))
-        ks = np.concatenate([k for k, *_ in rows]) if rows else np.zeros(0, dtype=int)
-        dirs = np.vstack([f for _, f, *_ in rows]) if rows else np.zeros((0, 2))
-        lo = np.concatenate([a for *_, a, _ in rows]) if rows else np.zeros(0)
-        up = np.concatenate([b for *_, b in rows]) if rows else np.zeros(0)
         A = sp.csr_array(np.einsum("rd,rdc->rc", dirs, self._pos_map[ks]))
         A = sp.hstack([A, sp.csr_array((len(ks), tpl.n_cols - m.n_cols))])
         aug = replace(tpl, A=sp.csc_array(sp.vstack([tpl.A, A])), c=cost,
@@ -566,7 +617,7 @@ class PlanCoordinator:
             return res.status, None, float("nan")
         return res.status, u, res.objective
 
-    def _cost(self, x: np.ndarray, target: np.ndarray, keeps: list[Keep]) -> np.ndarray:
+    def _cost(self, x: np.ndarray, target: np.ndarray, keeps: Keeps) -> np.ndarray:
         """The own LP's cost (eq. 13 for one vehicle), plus the right-hand rule when a neighbour's plan
         blocks the way: ``-KEEP_RIGHT q_z sum_k r . p^k`` (r: the right of the direction to the target).
         Half-planes keep a pair on its sides, so a head-on pair would otherwise wait for ever (the
@@ -575,14 +626,9 @@ class PlanCoordinator:
         m, c = self._one.milp, self.params.control
         to = target - x[:2]
         dist = float(np.hypot(*to))
-        blocked = False
-        for kp in keeps:
-            at, contact = kp.contact()
-            w = at - x[:2]
-            nw = float(np.hypot(*w))
-            if kp.outside and dist > 0 and nw < contact + BLOCK_M and float(w @ to) > 0.5 * nw * dist:
-                blocked = True
-                break
+        w = keeps.ahead[keeps.outside] - x[:2]
+        nw = np.hypot(w[:, 0], w[:, 1])
+        blocked = dist > 0 and bool(np.any((nw < keeps.contact[keeps.outside] + BLOCK_M) & (w @ to > 0.5 * nw * dist)))
         if not blocked:
             return m.c
         right = np.array([to[1], -to[0]]) / dist
@@ -590,22 +636,16 @@ class PlanCoordinator:
         cost -= KEEP_RIGHT * c.q_z * np.einsum("d,kdc->c", right, self._pos_map[: self.rules.N])
         return cost
 
-    def _check(self, pos: np.ndarray, own: np.ndarray, keeps: list[Keep]) -> bool:
-        """The flown plan ``pos`` (L, 2) meets every rule in floats (half of TOL to spare)."""
+    def _check(self, pos: np.ndarray, own: np.ndarray, keeps: Keeps) -> bool:
+        """The flown plan ``pos`` (L, 2) meets every rule in floats (to each keep's ``limit``)."""
         if np.any(gauge(pos - own) > self.rules.deltas + 1e-6):
             return False
-        for kp in keeps:
-            limit = kp.limit if kp.limit is not None else kp.bound + (-0.5 if kp.outside else 0.5) * TOL
-            if kp.normal is not None:
-                if np.any(np.einsum("kd,kd->k", kp.normal, pos - kp.centre) < limit * COS_F):
-                    return False
-                continue
-            d = gauge(pos - kp.centre)
-            if kp.outside and np.any(d < limit):
-                return False
-            if not kp.outside and np.any(d > limit):
-                return False
-        return True
+        diff = pos[None] - keeps.centre
+        plane = keeps.shared & keeps.outside
+        if np.any(np.einsum("mkd,mkd->mk", keeps.normal[plane], diff[plane]) < keeps.limit[plane] * COS_F):
+            return False
+        d, limit, outside = gauge(diff[~plane]), keeps.limit[~plane], keeps.outside[~plane]
+        return not (np.any(d[outside] < limit[outside]) or np.any(d[~outside] > limit[~outside]))
 
     def cold_start(self) -> None:
         """Drop the persistent LPs (rebuilt cold on next use), as the controllers' solvers."""
@@ -636,6 +676,11 @@ class BoundLP:
         L, n_cols = pos_map.shape[0], tpl.n_cols
         self.L, self.slots, self.time_limit = L, max(int(slots), 1), float(time_limit)
         self._cols = [np.flatnonzero(np.any(pos_map[k] != 0, axis=0)) for k in range(L)]   # p^k's columns
+        width = max(len(c) for c in self._cols)
+        # per instant, p^k's columns (padded with column 0, coefficient 0) and f -> coefficients: f @ coef_map[k]
+        self._cols_pad = np.array([np.pad(c, (0, width - len(c))) for c in self._cols], dtype=np.int64)
+        self._coef_map = np.stack([np.pad(pos_map[k][:, c], ((0, 0), (0, width - len(c)))) for k, c in enumerate(self._cols)])
+        self._n_cols_k = np.array([len(c) for c in self._cols])
         rows, cols = [], []
         first = tpl.n_rows
         for k in range(L):
@@ -652,9 +697,11 @@ class BoundLP:
         self._x0 = tpl.x_cols[0].astype(np.int32)
         self._cost = tpl.c.copy()
         self._used = np.zeros(0, dtype=np.int32)
-        self._coef: dict[int, np.ndarray] = {}
+        self._coef = np.full((L * self.slots, width), np.nan)   # each spare row's coefficients now
 
-    def solve(self, x0, hi, cost, rows) -> tuple[str, np.ndarray | None, float]:
+    def solve(self, x0, hi, cost, ks, dirs, lo, up) -> tuple[str, np.ndarray | None, float]:
+        """Solve with the collision rows ``lo <= dirs . p^ks <= up`` (R rows), each instant's rows in
+        that instant's spare slots in their order."""
         h = self._h
         h.change_col_bounds(self._x0, x0, x0)
         h.change_row_bounds(self._var_rows, np.full(len(self._var_rows), -np.inf), hi)
@@ -662,23 +709,20 @@ class BoundLP:
         if diff.size:
             h._h.changeColsCost(len(diff), diff.astype(np.int32), cost[diff].astype(float))
             self._cost = cost.copy()
-        count = np.zeros(self.L, dtype=int)
-        used, lo_all, up_all = [], [], []
-        for ks, dirs, lo, up in rows:
-            for k, f, a, b in zip(ks, dirs, lo, up):
-                q = count[k]
-                if q >= self.slots:
-                    return "error: too many collision rows", None, float("nan")
-                count[k] += 1
-                row = self._first + k * self.slots + q
-                coef = f @ self._pos_map[k][:, self._cols[k]]
-                if not np.array_equal(coef, self._coef.get(row)):  # most rows keep their face step after step
-                    for col, val in zip(self._cols[k], coef):
-                        h.change_coeff(row, int(col), float(val))
-                    self._coef[row] = coef
-                used.append(row)
-                lo_all.append(a)
-                up_all.append(b)
+        ks = np.asarray(ks, dtype=np.int64)
+        order = np.argsort(ks, kind="stable")
+        rank = np.empty(len(ks), dtype=np.int64)
+        rank[order] = np.arange(len(ks)) - np.searchsorted(ks[order], ks[order], side="left")
+        if len(ks) and rank.max() >= self.slots:
+            return "error: too many collision rows", None, float("nan")
+        slot = ks * self.slots + rank
+        coef = dirs[:, :1] * self._coef_map[ks, 0] + dirs[:, 1:] * self._coef_map[ks, 1]    # (R, width)
+        for q in np.flatnonzero(np.any(coef != self._coef[slot], axis=1)):  # most rows keep their face step after step
+            k, row = ks[q], self._first + slot[q]
+            for col, val in zip(self._cols_pad[k, : self._n_cols_k[k]], coef[q, : self._n_cols_k[k]]):
+                h.change_coeff(int(row), int(col), float(val))
+            self._coef[slot[q]] = coef[q]
+        used, lo_all, up_all = self._first + slot, lo, up
         used = np.array(used, dtype=np.int32)
         free = np.setdiff1d(self._used, used).astype(np.int32)
         if free.size:
