@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -38,13 +39,22 @@ def seeds(text: str) -> list[int]:
     return out
 
 
-def at_rest_share(path: Path, n: int, speed: float = 0.1) -> float:
-    """Share of the live vehicle-steps at which a vehicle stood (speed < ``speed`` m/s), from
-    trajectories.csv: the samplers always send a vehicle on, so a vehicle at rest is one held by others."""
-    data = np.loadtxt(path, delimiter=",", skiprows=1, usecols=range(8))
-    v = data[:, 4:6]
-    live = np.isfinite(v).all(axis=1)
-    return float(np.mean(np.hypot(*v[live].T) < speed)) if live.any() else float("nan")
+def at_rest_shares(path: Path, n: int, speed: float = 0.1) -> tuple[float, float]:
+    """From trajectories.csv, over the live vehicle-steps: the share at which a vehicle stood (speed <
+    ``speed`` m/s: the samplers always send a vehicle on, so one at rest is held by others), and the
+    share at which it stood while another vehicle was closer to its sampling point than it (the point
+    taken: without the same-level repulsion several vehicles of a level get the same point)."""
+    data = np.genfromtxt(path, delimiter=",", skip_header=1, usecols=range(10))
+    steps = len(data) // n
+    r = data[: steps * n].reshape(steps, n, 10)
+    live = np.isfinite(r[:, :, 4])
+    rest = live & (np.hypot(r[:, :, 4], r[:, :, 5]) < speed)
+    own = np.hypot(r[:, :, 2] - r[:, :, 8], r[:, :, 3] - r[:, :, 9])                       # (steps, n)
+    other = np.hypot(r[:, None, :, 2] - r[:, :, None, 8], r[:, None, :, 3] - r[:, :, None, 9])   # [s, i, j]
+    other = np.where(np.eye(n, dtype=bool)[None] | ~live[:, None, :], np.inf, other)
+    taken = rest & (np.nanmin(other, axis=2) < own)
+    total = max(int(live.sum()), 1)
+    return float(rest.sum() / total), float(taken.sum() / total)
 
 
 def between_steps_from_csv(path: Path, n: int) -> tuple[float, float]:
@@ -83,12 +93,14 @@ def run_one(name: str, seed: int, minutes: float, field, keep: Path | None) -> d
     solves = m["mpc"]["solves"]
     row = {"scenario": name, "seed": seed, "minutes": minutes, "n": n,
            "min_between_m": between, "min_at_steps_m": at_steps, "d_col_m": scn.control.d_col,
-           "at_rest_share": at_rest_share(out / "trajectories.csv", n),
+           **dict(zip(("at_rest_share", "at_rest_taken_share"), at_rest_shares(out / "trajectories.csv", n))),
            "connected_share": m["connectivity_share"] if "connectivity_share" in m else None,
            "time_limit_hits": m["mpc"]["time_limit_hits"], "fallbacks": m["mpc"]["fallbacks"],
            "fallback_share": m["mpc"]["fallbacks"] / max(solves, 1),
            "ms_per_vehicle_step": 1000.0 * m["wall_s"] / max(m["steps"] * n, 1), "wall_s": wall,
            "load": os.getloadavg()[0], "samples": len(res.record.samples), "plans": m.get("plans")}
+    if keep is None:
+        shutil.rmtree(base, ignore_errors=True)
     return row
 
 
@@ -104,14 +116,14 @@ def main() -> None:
     keep = Path(args.keep) if args.keep else None
     rows = []
     print("scenario seed n | min between / at steps (m) | connected | time-limit hits | fallbacks (share) | "
-          "at rest | ms/vehicle-step | samples | load")
+          "at rest (point taken) | ms/vehicle-step | samples | load")
     for name in args.scenarios.split(","):
         for seed in seeds(args.seeds):
             r = run_one(name, seed, args.minutes, field, keep)
             rows.append(r)
             print(f"{name} {seed} {r['n']} | {r['min_between_m']:.2f} / {r['min_at_steps_m']:.2f} | "
                   f"{r['connected_share']} | {r['time_limit_hits']} | {r['fallbacks']} ({r['fallback_share']:.2%}) | "
-                  f"{r['at_rest_share']:.1%} | {r['ms_per_vehicle_step']:.2f} | {r['samples']} | {r['load']:.1f}", flush=True)
+                  f"{r['at_rest_share']:.1%} ({r['at_rest_taken_share']:.1%}) | {r['ms_per_vehicle_step']:.2f} | {r['samples']} | {r['load']:.1f}", flush=True)
             if args.json:
                 Path(args.json).write_text(json.dumps(rows, indent=1))
 
