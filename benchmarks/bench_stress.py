@@ -2,6 +2,7 @@
 
     python benchmarks/bench_stress.py --seeds 1-10 --minutes 30            # every examples/stress_*.toml
     python benchmarks/bench_stress.py --scenarios stress_lattice24 --seeds 1,2 --minutes 5 --json out.json
+    python benchmarks/bench_stress.py --summarise out.json more.json        # the per-scenario table
 
 Each run writes its results folder (a temporary one unless ``--keep DIR``) and reads
 ``trajectories.csv`` back: the closest pair **between steps** is recomputed from the recorded states
@@ -104,6 +105,22 @@ def run_one(name: str, seed: int, minutes: float, field, keep: Path | None) -> d
     return row
 
 
+def summary(rows: list[dict]) -> str:
+    """Per scenario over its seeds: the worst closest pair between steps, the least connected share, the
+    time-limit hits and fallbacks in all, the median share at rest and samples, and ms per vehicle-step."""
+    out = ["scenario | seeds | closest between steps (worst) m | connected (least) | time-limit hits | fallbacks "
+           "(largest share) | at rest (median) | samples (median) | ms/vehicle-step (median)"]
+    for name in sorted({r["scenario"] for r in rows}):
+        rs = sorted((r for r in rows if r["scenario"] == name), key=lambda r: r["seed"])
+        ss = [r["seed"] for r in rs]
+        out.append(f"{name} | {len(ss)} ({min(ss)}-{max(ss)}) | {min(r['min_between_m'] for r in rs):.2f} | "
+                   f"{min(r['connected_share'] for r in rs):.3f} | {sum(r['time_limit_hits'] for r in rs)} | "
+                   f"{sum(r['fallbacks'] for r in rs)} ({max(r['fallback_share'] for r in rs):.3%}) | "
+                   f"{np.median([r['at_rest_share'] for r in rs]):.0%} | {np.median([r['samples'] for r in rs]):.0f} | "
+                   f"{np.median([r['ms_per_vehicle_step'] for r in rs]):.2f}")
+    return "\n".join(out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", default=",".join(sorted(p.stem for p in EXAMPLES.glob("stress_*.toml"))))
@@ -111,7 +128,12 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=30.0, help="simulated minutes per run")
     ap.add_argument("--json", help="write the rows to this JSON file (appended as runs finish)")
     ap.add_argument("--keep", help="keep the results folders under this folder")
+    ap.add_argument("--summarise", nargs="+", metavar="JSON", help="print the per-scenario table of earlier --json files "
+                    "(no runs)")
     args = ap.parse_args()
+    if args.summarise:
+        print(summary([r for f in args.summarise for r in json.loads(Path(f).read_text())]))
+        return
     field = default_plume()
     keep = Path(args.keep) if args.keep else None
     rows = []
