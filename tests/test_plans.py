@@ -169,9 +169,8 @@ def test_the_shifted_own_plan_meets_every_pair_row(field, monkeypatch):
     seen = []
     real = PlanCoordinator._keeps
 
-    def checked(self, v, x, *a):
-        keeps = real(self, v, x, *a)
-        own = self.book.at(v, v, self.k)[0]
+    def checked(self, v, own, *a):
+        keeps = real(self, v, own, *a)
         pair = keeps.take(keeps.shared)
         seen.extend(pair.vehicle.tolist())
         assert self._check(own, own, pair), (self.k, v, pair.vehicle)

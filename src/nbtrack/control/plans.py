@@ -402,8 +402,8 @@ class PlanCoordinator:
             return u, info, self._after(v, x, ctrl, info, t)
         self.counts["bound_steps"] += 1
         t0 = time.perf_counter()
-        keeps = self._keeps(v, x, seen, dist, alive, partners, t)
         own, _ = self.book.at(v, v, t)
+        keeps = self._keeps(v, own, seen, dist, alive, partners, t)
         status, inputs, obj = self._solve(v, x, np.asarray(targets[v], dtype=float), own, keeps)
         if inputs is not None:
             ext, pos = extend(x, inputs, self.rules)
@@ -441,13 +441,14 @@ class PlanCoordinator:
         return pos
 
     # --- the rows -------------------------------------------------------------------------------------
-    def _keeps(self, v: int, x, seen, dist, alive, partners, t: int) -> Keeps:
+    def _keeps(self, v: int, own: np.ndarray, seen, dist, alive, partners, t: int) -> Keeps:
+        """v's keeps at step t against every vehicle within R_c and every far tree partner; ``own``
+        (L, 2): v's own last plan at the instants t + 1 .. t + L."""
         r = self.rules
         near_all = dist <= r.R_c
         near_all[v] = False
         links = {j for j in partners if dist[j] >= r.R_t}
         js = np.array(sorted(set(np.flatnonzero(near_all).tolist()) | links), dtype=np.int64)
-        own = self.book.at(v, v, t)[0]
         plans, stamps = self.book.stack(v, js, t)
         near, tree, lost = near_all[js], np.isin(js, list(links)), ~alive[js]
         fresh = (stamps == t - 1) & ~lost   # both current plans known: the pair's shared plane and midpoint
@@ -538,7 +539,7 @@ class PlanCoordinator:
         """The plan rows of one step beyond compatibility, in the keeps' order (and by instant within a
         keep): instants k (0-based), directions (R, 2), lower, upper; every row ``lower <= f . p^k <=
         upper``. Rows every reachable position meets are left out."""
-        r, F = self.rules, self._dirs
+        F = self._dirs
         oc, orad = self._reach(x)  # the own reachable discs (radius in ||.||_P), to skip idle rows
         slack = orad * COS_F
         parts = []   # (keep index, k, dirs, lower, upper)
@@ -692,7 +693,7 @@ class BoundLP:
                        row_lb=np.concatenate([tpl.row_lb, np.full(L * self.slots, -np.inf)]),
                        row_ub=np.concatenate([tpl.row_ub, np.full(L * self.slots, np.inf)]))
         self._h = persistent_model(milp, time_limit_s=self.time_limit, mip_rel_gap=0.0)
-        self._pos_map, self._first, self._n_base = pos_map, first, n_base_rows
+        self._first = first
         self._var_rows = np.arange(n_base_rows, first, dtype=np.int32)   # compatibility + tail rows
         self._x0 = tpl.x_cols[0].astype(np.int32)
         self._cost = tpl.c.copy()
@@ -722,13 +723,12 @@ class BoundLP:
             for col, val in zip(self._cols_pad[k, : self._n_cols_k[k]], coef[q, : self._n_cols_k[k]]):
                 h.change_coeff(int(row), int(col), float(val))
             self._coef[slot[q]] = coef[q]
-        used, lo_all, up_all = self._first + slot, lo, up
-        used = np.array(used, dtype=np.int32)
+        used = (self._first + slot).astype(np.int32)
         free = np.setdiff1d(self._used, used).astype(np.int32)
         if free.size:
             h.change_row_bounds(free, np.full(free.size, -np.inf), np.full(free.size, np.inf))
         if used.size:
-            h.change_row_bounds(used, np.array(lo_all, dtype=float), np.array(up_all, dtype=float))
+            h.change_row_bounds(used, np.asarray(lo, dtype=float), np.asarray(up, dtype=float))
         self._used = used
         h.run(self.time_limit)
         res = h.result(0.0)
