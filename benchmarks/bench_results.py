@@ -6,7 +6,7 @@
 
 Flies the default scenario for ``--hours`` with ``sim.run`` (nothing written), then times
 :func:`nbtrack.sim.results.write_folder` ``--repeats`` times into fresh temporary folders in the
-same process. The first write pays the first imports (the NetCDF backend, matplotlib's
+same process, under the run's BLAS thread limit (``sim.loop.blas_limited``). The first write pays the first imports (the NetCDF backend, matplotlib's
 fonts); the later ones are warm. Each write is split into its parts by wrapping the functions
 ``write_folder`` calls (the CSV/JSON writers, the NetCDF, the contours, each figure, the
 snapshots' reconstructions and truths); the rest is "other". Prints the load (``uptime``) before
@@ -126,7 +126,9 @@ def main(argv=None) -> None:
     totals = []
     for i in range(args.repeats):
         spent = defaultdict(float)
-        with tempfile.TemporaryDirectory() as tmp, _timed(spent):
+        # as in a run (``sim.loop.blas_limited``; a checkout without it writes as it did)
+        limited = getattr(sim.loop, "blas_limited", contextlib.nullcontext)
+        with tempfile.TemporaryDirectory() as tmp, _timed(spent), limited():
             t0 = time.perf_counter()
             results.write_folder(Path(tmp) / "run", result)
             total = time.perf_counter() - t0

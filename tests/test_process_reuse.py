@@ -61,3 +61,30 @@ def test_runs_share_one_read_only_default_plume():
     assert not first.values.flags.writeable
     made = default_plume()
     assert made is not first and (made.values == first.values).all() and made.grid == first.grid
+
+
+def test_a_run_flies_with_one_blas_thread_and_gives_the_process_its_threads_back(monkeypatch):
+    import threadpoolctl
+
+    from nbtrack.sim import timeline
+
+    def blas_threads():
+        return {i["filepath"]: i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"}
+
+    during = []
+    original = timeline.Timeline.rows
+
+    def rows(self, *args, **kwargs):  # the in-run metrics: a reconstruction's LAPACK calls
+        during.append(blas_threads())
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(timeline.Timeline, "rows", rows)
+    scn = _scenario(1, "paper", minutes=0.5)
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):  # as a 2-core machine has by default
+        before = blas_threads()
+        sim.run(scn.replace(output={**scn.output.model_dump(), "metrics_interval": 10.0}), default_plume(),
+                progress=False)
+        after = blas_threads()
+    assert before and set(before.values()) == {2} and during
+    assert all(d == {k: 1 for k in before} for d in during)
+    assert after == before

@@ -369,7 +369,7 @@ def _add_animate(sub: argparse._SubParsersAction) -> None:
 def _cmd_animate(args: argparse.Namespace) -> int:
     from .errors import InputError
     from .scenario import load
-    from .sim.loop import load_field
+    from .sim.loop import blas_limited, load_field
     from .sim.results import animate_folder
 
     if args.frames < 2:
@@ -380,7 +380,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         scn = load(config)
         if scn.plume == "puff" or (scn.plume != "default" and Path(scn.plume).is_file()):
             field = load_field(scn)
-    print(f"animation: {animate_folder(args.folder, args.out, args.frames, field)}")
+    with blas_limited():  # a reconstruction per frame (as in a run)
+        print(f"animation: {animate_folder(args.folder, args.out, args.frames, field)}")
     return 0
 
 

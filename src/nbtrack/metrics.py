@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from functools import lru_cache
+
 import contourpy
 import numpy as np
 from scipy import ndimage
@@ -355,10 +357,26 @@ def min_distance_between_steps(p0, v0, a, dt: float, substeps: int = 20) -> floa
     ``p0``, ``v0``, ``a``: (n, 2) positions, velocities and constant accelerations over the step
     of ``dt`` s; the path ``p0 + t v0 + t^2/2 a`` is evaluated at ``substeps`` + 1 instants.
     """
-    pos = plant.positions_during(p0, v0, a, np.linspace(0.0, dt, substeps + 1))
-    d = pair_distances(pos)
-    iu = np.triu_indices(p0.shape[0], k=1)
-    return float(d[:, iu[0], iu[1]].min()) if iu[0].size else float("inf")
+    i, j = upper_pairs(p0.shape[0])
+    if not i.size:
+        return float("inf")
+    pos = plant.positions_during(p0, v0, a, _instants(float(dt), int(substeps)))
+    diff = pos[:, i] - pos[:, j]  # the pairs i < j only (every step of a mission: kept cheap)
+    return float(np.hypot(diff[..., 0], diff[..., 1]).min())
+
+
+@lru_cache(maxsize=16)
+def _instants(dt: float, substeps: int) -> np.ndarray:
+    """``substeps`` + 1 instants evenly over a step of ``dt`` s (read-only, shared)."""
+    t = np.linspace(0.0, dt, substeps + 1)
+    t.flags.writeable = False
+    return t
+
+
+@lru_cache(maxsize=64)
+def upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column indices of the pairs i < j of ``n`` vehicles (built once per team size)."""
+    return np.triu_indices(n, k=1)
 
 
 def team_geometry(positions: np.ndarray, comm_range: float, d_com: float) -> TeamGeometry:

@@ -30,6 +30,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from .. import metrics
@@ -55,12 +56,6 @@ from .vehicle import MPCPilot, TeamStep, Vehicle, generators, team_step
 #: Distances within this of a limit count as meeting it, m (the solver's feasibility tolerance
 #: is 1e-7 on rows of order 1e3 m; a pair held at d_com lands at d_com + 1e-11 m).
 DISTANCE_TOL_M = 1e-6
-
-
-@lru_cache(maxsize=None)
-def _upper_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column indices of the pairs i < j of ``n`` vehicles (built once per team size)."""
-    return np.triu_indices(n, k=1)
 
 
 @lru_cache(maxsize=1)
@@ -280,7 +275,7 @@ class Mission:
         rec.trajectory[k] = np.column_stack([step.states, inputs, step.targets])
         rec.trajectory[k, ~alive] = np.nan
         p = step.states[alive, :2]
-        d = metrics.pair_distances(p)[_upper_pairs(p.shape[0])]
+        d = metrics.pair_distances(p)[metrics.upper_pairs(p.shape[0])]
         rec.max_pair[k] = d.max() if d.size else 0.0
         rec.min_pair[k] = d.min() if d.size else np.inf
         rec.within_dcom[k] = bool(np.all(d <= self.scenario.control.d_com + DISTANCE_TOL_M))
@@ -395,10 +390,31 @@ def resume(out: str | Path, field: Field | None = None, *, plume: str | Path | N
     return _fly(mission, out, work, progress, steps)
 
 
+#: BLAS threads while a mission flies and its results are written (None: the BLAS library's own
+#: number, one per core). The mission's linear algebra is small (the 3 x 3 barycentric transforms of
+#: a reconstruction's triangles, local fits), where threads cannot help; on a machine whose cores
+#: are busy (a sweep's other workers, other processes) OpenBLAS's threads wait for a core at every
+#: call and made one in-run reconstruction 10-100x slower (``benchmarks/bench_blas_threads.py``).
+BLAS_THREADS: int | None = 1
+
+
+def blas_limited():
+    """A context in which BLAS runs :data:`BLAS_THREADS` threads (the process's own number after it)."""
+    return threadpool_limits(limits=BLAS_THREADS, user_api="blas")
+
+
 def _fly(mission: Mission, out: Path | None, work: Path | None, progress: bool | None,
          steps: int | None) -> Result:
     """Step ``mission`` to ``steps`` (or its end), checkpointing into ``work``; evaluate, write the
-    results into ``work`` and, when the mission is complete, move them to ``out``."""
+    results into ``work`` and, when the mission is complete, move them to ``out``. BLAS runs
+    :data:`BLAS_THREADS` threads meanwhile."""
+    with blas_limited():
+        return _fly_limited(mission, out, work, progress, steps)
+
+
+def _fly_limited(mission: Mission, out: Path | None, work: Path | None, progress: bool | None,
+                 steps: int | None) -> Result:
+    """:func:`_fly` under its BLAS thread limit."""
     scn = mission.scenario
     total = scn.steps if steps is None else max(min(int(steps), scn.steps), mission.k)
     show = scn.output.progress if progress is None else progress
