@@ -112,22 +112,24 @@ class HighsModel:
         ms = self._h.getModelStatus()
         return STATUS.get(ms, "error: " + self._h.modelStatusToString(ms))
 
+    def info(self, name: str):
+        """One value of the last run's HiGHS info (one value read: ~20x cheaper than ``getInfo()``)."""
+        return self._h.getInfoValue(name)[1]
+
     def objective(self) -> float:
-        return float(self._h.getInfo().objective_function_value)
+        return float(self.info("objective_function_value"))
 
     def solution(self) -> np.ndarray:
         """The last run's column values (a solution when :meth:`status` is "optimal")."""
         return np.array(self._h.getSolution().col_value)
 
     def result(self, t0: float) -> SolveResult:
-        h = self._h
         status = self.status()
-        info = h.getInfo()
-        feasible = info.primal_solution_status == 2  # kSolutionStatusFeasible
-        x = np.array(h.getSolution().col_value) if feasible else None
-        obj = float(info.objective_function_value) if feasible else float("nan")
-        nodes = int(info.mip_node_count) if info.mip_node_count >= 0 else 0
-        return SolveResult(status, feasible, obj, x, time.perf_counter() - t0, float(info.mip_gap), nodes)
+        feasible = self.info("primal_solution_status") == 2  # kSolutionStatusFeasible
+        x = self.solution() if feasible else None
+        obj = self.objective() if feasible else float("nan")
+        nodes = max(int(self.info("mip_node_count")), 0)
+        return SolveResult(status, feasible, obj, x, time.perf_counter() - t0, float(self.info("mip_gap")), nodes)
 
     def write(self, path: str) -> None:
         self._h.writeModel(str(path))
