@@ -39,7 +39,8 @@ def test_a_puff_mission_runs_and_evaluates_against_the_truth_at_its_end(small):
     res = sim.run(scn)
     puff = PuffField(scn.puff)
     assert res.field.is_dynamic is False and "t = 120 s" in res.field.description
-    np.testing.assert_array_equal(res.field.values, puff.frame(120.0).values)
+    with sim.loop.blas_limited():  # as in the run: the sums over puffs are BLAS products
+        np.testing.assert_array_equal(res.field.values, puff.frame(120.0).values)
     rows = np.array(res.record.samples)
     assert len(rows) > 10
     # every sample's true value is the field at its own time

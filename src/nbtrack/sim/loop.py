@@ -395,6 +395,8 @@ def resume(out: str | Path, field: Field | None = None, *, plume: str | Path | N
 #: a reconstruction's triangles, local fits), where threads cannot help; on a machine whose cores
 #: are busy (a sweep's other workers, other processes) OpenBLAS's threads wait for a core at every
 #: call and made one in-run reconstruction 10-100x slower (``benchmarks/bench_blas_threads.py``).
+#: One thread also makes a run independent of the machine's number of cores: the puff model's sums
+#: over puffs are BLAS products, whose rounding depends on how many threads split them.
 BLAS_THREADS: int | None = 1
 
 

@@ -164,7 +164,8 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, t
         samples = [xy[(vehicle_col == v) & (time_col <= t)] for v in range(rec.n_vehicles)]
         field_t = final if t == t_end else result.snapshot_maps[t] if t in result.snapshot_maps \
             else reconstruction_at(rec, fld, t, scn)
-        truth_t = truth if t == t_end else truth_at(scn, result.flown, t).log10(scn.sampling.floor)
+        moving = t != t_end and getattr(result.flown, "is_dynamic", False)  # a static truth is the end's
+        truth_t = truth_at(scn, result.flown, t).log10(scn.sampling.floor) if moving else truth
         plots.snapshot(figs / f"fig3{letter}_{t / 3600:.1f}h.png", fld.grid, truth_t, field_t, floor_l, scn.levels,
                        tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)", centres=centres)
     plots.comparison(figs / "fig3d_reconstruction.png", fld.grid, truth, final, floor_l, scn.levels, centres)
