@@ -3,6 +3,8 @@ process are shared, and a run's results must not depend on what ran before it in
 
 from pathlib import Path
 
+import pytest
+
 from nbtrack import campaign, scenario, sim
 from nbtrack.control import DistributedMPC
 from nbtrack.plume import default_plume
@@ -71,6 +73,8 @@ def test_a_run_flies_with_one_blas_thread_and_gives_the_process_its_threads_back
     def blas_threads():
         return {i["filepath"]: i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"}
 
+    if not blas_threads():
+        pytest.skip("no BLAS library that threadpoolctl can limit")
     during = []
     original = timeline.Timeline.rows
 
