@@ -85,6 +85,7 @@ from ..mapping import CellStats, ProbabilisticMap, Window
 from ..mapping.estimate import cell_index
 from ..mapping.gradient import LocalLinearEstimator
 from .base import Sampler, TeamContext, random_argmin, register
+from .search import AreaSearch
 from .two_stage import Proposal, TwoStageSampler, variance_score
 
 #: Closeness width w of the crossing score, m.
@@ -471,9 +472,12 @@ class TrackingSampler(TwoStageSampler):
     """
 
     def __init__(self, params: Sampling, score, estimator, name: str, search: bool = True,
-                 spread: Spread | None = None, climb: Climb | None = None):
+                 spread: Spread | None = None, climb: Climb | None = None,
+                 area_search: AreaSearch = AreaSearch()):
         super().__init__(params, score, estimator, name)
         self.search = search
+        self.area_search = area_search
+        self._rng: np.random.Generator | None = None  # the current select's generator (search ties)
         self.spread = spread
         self.climb = climb
         self._climb_estimators: dict[float, LocalLinearEstimator] = {}
@@ -481,6 +485,7 @@ class TrackingSampler(TwoStageSampler):
 
     def select(self, map: ProbabilisticMap, position, level: float, rng: np.random.Generator):
         """The climb's step (:class:`Climb`) while the level is far out of reach, else both stages."""
+        self._rng = rng
         if self.climb is not None:
             dx = map.grid.dx
             if dx not in self._climb_estimators:
@@ -500,7 +505,7 @@ class TrackingSampler(TwoStageSampler):
         while tracking, away from teammates on the same level; while travelling (search or
         approach mode), away from every teammate."""
         searching = self.search and not np.any(stats.mean > stats_prior(stats, map) + PLUME_SEEN_DECADES)
-        score = self._search_score(map, stats) if searching else super().stage1(map, stats, level_log10, own)
+        score = self._search_score(map, stats, own) if searching else super().stage1(map, stats, level_log10, own)
         if self.spread is None or self.team is None or len(self.team.levels) != self.team.n_vehicles:
             return score
         approaching = getattr(self.score, "approaching", None)
@@ -510,10 +515,15 @@ class TrackingSampler(TwoStageSampler):
             return score
         return score + self.spread.penalty(map, stats.window, mates).ravel()
 
-    def _search_score(self, map: ProbabilisticMap, stats: CellStats) -> np.ndarray:
-        """``log K - dist(cell, work-area centre) / d_act`` (flat)."""
+    def _search_score(self, map: ProbabilisticMap, stats: CellStats, own: tuple[int, int]) -> np.ndarray:
+        """``log K - dist(cell, target) / d_act`` (flat), the target that of :attr:`area_search`
+        (:class:`~nbtrack.sampling.search.AreaSearch`: the area's centre first)."""
         g, w = map.grid, stats.window
-        cy, cx = (g.ymin + g.ymax) / 2, (g.xmin + g.xmax) / 2
+        x, y = g.centre_of(*own)
+        team = self.team is not None and self.team.n_vehicles > 1
+        mates = Spread().mates(map, self.team, None) if team else np.zeros((0, 2))
+        d_com = self.team.control.d_com if team else math.inf
+        cx, cy = self.area_search.target(map, float(x), float(y), mates, d_com, self._rng)
         ys, xs = g.y[w.iy0:w.iy1], g.x[w.ix0:w.ix1]
         dist = np.hypot(ys[:, None] - cy, xs[None, :] - cx)
         score = np.log(kalman_gain(stats.precision, map.sigma2)) - dist / self.params.action_range
@@ -547,14 +557,15 @@ def make_linear_straddle(params: Sampling) -> Sampler:
 def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
                approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True,
-               climb: Climb | None = None) -> Sampler:
+               climb: Climb | None = None, area_search: AreaSearch = AreaSearch()) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
-    (``inf``: never), the climb of :class:`Climb` (``None``: not)."""
+    (``inf``: never), the climb of :class:`Climb` (``None``: not), the search's target from
+    ``area_search`` (``AreaSearch(cover=False)``: the area's centre only, as before issue 20)."""
     score = CrossingScore(params.noise_variance, width_m, recency=recency, approach_decades=approach_decades,
                           cell_resolution=cell_resolution)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
-    return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb)
+    return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb, area_search=area_search)
 
 
 #: The tracking strategies, registered by name:
