@@ -44,7 +44,7 @@ from nbtrack.levels import ON_LEVEL_DECADES
 from nbtrack.plume import family
 from nbtrack.plume.family import CLASSES, LEVELS
 from nbtrack.sampling import make_sampler
-from nbtrack.sampling.track import Climb, make_track
+from nbtrack.sampling.track import CLIMB_APPROACH_M, Climb, make_track
 from nbtrack.sim.harness import HarnessConfig, fly
 
 TUNING = range(0, 50)
@@ -78,10 +78,13 @@ def check_protocol(seeds: list[int], final: bool) -> None:
 
 
 def make(sampler: str, params, climb: dict | None):
-    """The sampler ``sampler``, or with ``climb`` settings ``track`` with that :class:`Climb` (an ablation)."""
+    """The sampler ``sampler``, or with ``climb`` settings ``track-climb`` with that :class:`Climb`
+    (an ablation; the key ``approach_m`` sets make_track's instead, inf: off)."""
     if climb is None:
         return make_sampler(sampler, params)
-    return make_track(params, name=sampler, climb=Climb(**climb))
+    climb = dict(climb)
+    approach_m = climb.pop("approach_m", CLIMB_APPROACH_M)
+    return make_track(params, name=sampler, climb=Climb(**climb), approach_m=approach_m)
 
 
 def fly_plume(seed: int, sampler: str, hours: float, long_hours: float, levels, climb=None) -> list[dict]:
@@ -225,8 +228,9 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--coverage-hours", type=float, default=0.0, help="also the coverage after this long (6.5)")
     ap.add_argument("--coverage-seeds", help="fly --coverage-hours only on these seeds (default: all)")
-    ap.add_argument("--climb", help="fly track with Climb(KEY=VALUE,...) instead of --sampler (ablations), "
-                    "e.g. momentum=0, step_m=240 or first_here=0")
+    ap.add_argument("--climb", help="fly track-climb with Climb(KEY=VALUE,...) instead of --sampler (ablations; approach_m=inf: "
+                    "without make_track's approach_m), "
+                    "e.g. momentum=0, step_m=240, first_here=0, ridge=0 or revisit_m=0")
     ap.add_argument("--levels", default=",".join(f"{lv:g}" for lv in LEVELS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path)
@@ -237,7 +241,7 @@ def main() -> None:
     long_hours = max(args.hours, args.coverage_hours)
     climb = None
     if args.climb is not None:
-        kinds = {"memory": int, "first_here": lambda v: v.lower() in ("1", "true", "yes")}
+        kinds = {"memory": int, "ridge": int, "first_here": lambda v: v.lower() in ("1", "true", "yes")}
         climb = {k: kinds.get(k, float)(v) for k, v in (kv.split("=") for kv in args.climb.split(",") if kv)}
         args.sampler = f"track+climb({args.climb})"
     t0 = time.perf_counter()

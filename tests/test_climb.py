@@ -90,7 +90,8 @@ def corner_map(extra: int):
 
 @pytest.mark.parametrize("extra", [0, 1])  # both sides of the zigzag
 def test_at_the_border_the_climb_follows_the_border_up_the_slope_not_into_the_corner(extra):
-    climb, params = Climb(), make_sampler("track").params
+    climb, params = Climb(revisit_m=0.0), make_sampler("track").params  # the border rule alone (the pick lies
+    # 41 m from an own sample of this artificial grid of samples: the revisit rule would hand over)
     prop = climb.select(corner_map(extra), climb.estimator(10.0), 5.0, 5.0, -7.0, params, np.random.default_rng(0))
     assert prop is not None and prop.x >= 140.0 and prop.y <= 80.0  # a full step along the border (east), +-zigzag
 
@@ -160,3 +161,35 @@ def test_on_a_line_of_samples_the_climb_steps_across_it():
                                                                           params, np.random.default_rng(0))
     assert on is not None and abs(on.y - POS[1]) <= 15.0 and on.x - POS[0] >= 80.0  # along the line, +x
     assert across is not None and abs(across.x - POS[0]) <= 15.0 and 75.0 <= abs(across.y - POS[1]) <= 105.0
+
+
+def test_where_the_climb_comes_back_to_its_own_ground_the_approach_mode_steps():
+    """The wide fit near a small region can point back to where the vehicle came from (tuning plume
+    24: a cycle between two cells for 700 s); a pick within revisit_m of an own sample is handed to
+    the approach mode (None)."""
+    params, rng = make_sampler("track").params, np.random.default_rng(0)
+    first = Climb(revisit_m=0.0).select(tail_map(CLUSTER), Climb().estimator(10.0), *POS, -7.0, params, rng)
+    m = tail_map([(first.x, first.y)] * 2 + CLUSTER)  # been there before (same exact plane: same fit; twice: same zigzag side)
+    again = Climb(revisit_m=0.0).select(m, Climb().estimator(10.0), *POS, -7.0, params, np.random.default_rng(0))
+    assert math.hypot(again.x - first.x, again.y - first.y) <= Climb().revisit_m  # without the rule: back there
+    assert Climb().select(m, Climb().estimator(10.0), *POS, -7.0, params, np.random.default_rng(0)) is None
+    assert Climb().select(tail_map(CLUSTER), Climb().estimator(10.0), *POS, -7.0, params,
+                          np.random.default_rng(0)) is not None  # new ground: the climb steps
+
+
+def test_on_a_plateau_short_of_the_level_track_climb_moves_on():
+    """Within 0.5 decade of the level but every crossing estimated beyond d_act (a local maximum of
+    the 35 m fits next to a cliff plume's source, tuning plume 34): ``track`` keeps sampling next to
+    its own samples (the value gap dominates its score); ``track-climb`` takes the approach mode
+    there (``approach_m``) and steps onto ground not sampled recently."""
+    from nbtrack.sampling.track import make_track
+
+    m = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    pts = [(POS[0] + dx, POS[1] + dy) for dx in (-20, -10, 0, 10, 20) for dy in (-20, 0, 20)] + [POS]
+    for t, (x, y) in enumerate(pts):
+        m.record(10.0 * t, x, y, -5.35 - 1e-5 * ((x - POS[0]) ** 2 + (y - POS[1]) ** 2))  # a dome at 0.35 decade
+    sp = make_sampler("track").params
+    near = make_track(sp, climb=Climb()).select(m, POS, 1e-5, np.random.default_rng(0))
+    assert math.hypot(near.x - POS[0], near.y - POS[1]) <= 30.0
+    away = make_sampler("track-climb").select(m, POS, 1e-5, np.random.default_rng(0))
+    assert min(math.hypot(away.x - x, away.y - y) for x, y in pts) >= 30.0

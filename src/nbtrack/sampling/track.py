@@ -140,9 +140,17 @@ CLIMB_MEMORY = 4
 #: the climb steps across that line (:meth:`Climb.across_line`).
 CLIMB_ACROSS_SHARE = 0.15
 CLIMB_REACH_SHARE = 0.7
+#: Own sample positions (the newest ones, besides where the vehicle stands) whose wide-fit slope
+#: directions are summed into the climb's direction (:meth:`Climb.slope_along`; 0: the slope here only).
+CLIMB_RIDGE = 0
+#: The climb gives way to the approach mode where its pick lies this close to one of the vehicle's
+#: own earlier samples, m (:meth:`Climb.revisits`; 0: never).
+CLIMB_REVISIT_M = 45.0
 #: Smallest share of the climb's heading left along the border once the components that would
 #: leave the work area are removed; below it the slope leaves the area and the climb stops.
 CLIMB_BORDER_SHARE = 0.05
+#: ``track-climb``'s approach mode also where every cell's estimated crossing is farther than this, m (d_act).
+CLIMB_APPROACH_M = 90.0
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
 
@@ -177,6 +185,7 @@ class CrossingScore:
     gap_decades: float = DEFAULT_GAP_DECADES
     approach_decades: float = math.inf
     cell_resolution: bool = False
+    approach_m: float = math.inf
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
@@ -204,8 +213,18 @@ class CrossingScore:
         return np.maximum(self.gap_decades, np.minimum(half_cell, ON_LEVEL_DECADES))
 
     def approaching(self, stats: CellStats, level_log10: float) -> bool:
-        """True when every estimate of the window is more than ``approach_decades`` from the level."""
-        return bool(np.min(np.abs(stats.mean - level_log10)) > self.approach_decades)
+        """True when every estimate of the window is more than ``approach_decades`` from the level,
+        or (with ``approach_m`` finite) every cell's estimated distance to the crossing ``delta`` is
+        more than ``approach_m`` (m): the crossing lies beyond the action area.
+
+        The second test (``track-climb``): within 0.5 decade of the level but ~100 m from it, on a
+        plateau of the 35 m fits next to a cliff plume's source, every cell's score is dominated
+        by its value gap (0.3-0.4 decade, ~80 log units) and the cells next to the vehicle's own
+        samples win; tuning plume 34 (cliff, 10^-5) sampled one cell 94 times in 210 s."""
+        if np.min(np.abs(stats.mean - level_log10)) > self.approach_decades:
+            return True
+        return bool(math.isfinite(self.approach_m)
+                    and np.min(crossing_distance(stats, level_log10, self.g_min)) > self.approach_m)
 
     def uncertainty(self, stats: CellStats) -> np.ndarray:
         """K (Kalman gain) or, with ``recency``, ``1 - freshness`` (floored at :data:`MIN_UNCERTAINTY`)."""
@@ -332,8 +351,14 @@ class Climb:
     memory: int = CLIMB_MEMORY
     first_here: bool = True
     across_share: float = CLIMB_ACROSS_SHARE
+    ridge: int = CLIMB_RIDGE
+    revisit_m: float = CLIMB_REVISIT_M
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.revisit_m, (int, float)) and math.isfinite(self.revisit_m) and self.revisit_m >= 0):
+            raise InputError("climb.revisit_m", self.revisit_m, "a finite distance >= 0 m")
+        if not (isinstance(self.ridge, int) and not isinstance(self.ridge, bool) and self.ridge >= 0):
+            raise InputError("climb.ridge", self.ridge, "an integer number of own samples >= 0")
         if not (isinstance(self.momentum, (int, float)) and math.isfinite(self.momentum) and self.momentum >= 0):
             raise InputError("climb.momentum", self.momentum, "a finite weight >= 0")
         if not (isinstance(self.across_share, (int, float)) and 0 <= self.across_share < 1):
@@ -399,17 +424,63 @@ class Climb:
                                  y + params.action_range * ok[1], level_log10, params, rng)
         if slope < self.g_min:
             return None
-        step = min(self.step_m, max(params.action_range, self.reach_share * abs(gap) / slope))
+        (dx, dy), slope = self.slope_along(map, estimator, x, y, gx, gy)
+        step = min(self.step_m, max(params.action_range, self.reach_share * abs(gap) / max(slope, self.g_min)))
         side = 1.0 if len(map) % 2 else -1.0
         turn = math.radians(self.zigzag_deg) * side
-        up = along_border(g, x, y, math.copysign(1.0, gap) * gx / slope, math.copysign(1.0, gap) * gy / slope, step)
+        up = along_border(g, x, y, math.copysign(1.0, gap) * dx, math.copysign(1.0, gap) * dy, step)
         if up is None:
             return None
         ux, uy = along_border(g, x, y, *self.heading(map, *up), step) or up
         ax = x + step * (ux * math.cos(turn) - uy * math.sin(turn))
         ay = y + step * (ux * math.sin(turn) + uy * math.cos(turn))
         ax, ay = min(max(ax, g.xmin), g.xmax), min(max(ay, g.ymin), g.ymax)
-        return self.near(map, estimator, x, y, ax, ay, level_log10, params, rng)
+        prop = self.near(map, estimator, x, y, ax, ay, level_log10, params, rng)
+        return None if self.revisits(map, prop.x, prop.y) else prop
+
+    def revisits(self, map: ProbabilisticMap, x: float, y: float) -> bool:
+        """True where ``(x, y)`` (m) lies within ``revisit_m`` of one of the vehicle's own samples.
+
+        Near a small region the wide fit (150 m kernel) averages over the peak, its slope can point
+        back to where the vehicle came from, and the climb fell into a cycle between two spots:
+        tuning plume 24 (narrow, 10^-5) sampled the same two cells 200 m from its region for 700 s
+        (44 samples). Where the climb's pick comes back to its own ground, the approach mode (a
+        35 m fit, never re-sampling a recent cell) takes that step instead."""
+        if self.revisit_m <= 0:
+            return False
+        own = map.column("vehicle") == map.vehicle
+        d = np.hypot(map.column("x")[own] - x, map.column("y")[own] - y)
+        return bool(d.size and d.min() <= self.revisit_m)
+
+    def slope_along(self, map: ProbabilisticMap, estimator: LocalLinearEstimator, x: float, y: float,
+                    gx: float, gy: float) -> tuple[tuple[float, float], float]:
+        """The climb's unit direction and the slope along it (log10 units per m): the sum of the
+        unit slope directions here (at ``(x, y)``, m: ``(gx, gy)``) and at the vehicle's ``ridge``
+        newest own sample positions elsewhere (the fits of the current map), and the slope here projected on it.
+
+        On a ridge's crest (a plume's centreline near the source) the wide fit's slope points
+        across the ridge, to whichever flank the last step landed on, so steps of 90-180 m
+        ping-pong across the crest (tuning plume 36: 300 s at one spot, 10^-6, ~950 m from the
+        10^-5 region). The slopes on the two flanks cancel across the ridge and add up along it;
+        on an even slope they agree and nothing changes. Where they cancel altogether (less than
+        a tenth left), or with ``ridge`` 0, the slope here."""
+        n = math.hypot(gx, gy)
+        ux, uy = gx / n, gy / n
+        xs, ys = map.column("x"), map.column("y")
+        own = np.flatnonzero(map.column("vehicle") == map.vehicle)[::-1]
+        own = own[np.hypot(xs[own] - x, ys[own] - y) > map.grid.dx][: self.ridge]  # not where it stands
+        sx, sy, k = ux, uy, 1
+        for i in own:
+            st = map.stats(Window.around(map.grid, float(xs[i]), float(ys[i]), 0.0), estimator)
+            px, py = float(st.grad_x.ravel()[0]), float(st.grad_y.ravel()[0])
+            pn = math.hypot(px, py)
+            if pn >= self.g_min:
+                sx, sy, k = sx + px / pn, sy + py / pn, k + 1
+        m = math.hypot(sx, sy)
+        if k == 1 or m < 0.1 * k:
+            return (ux, uy), n
+        dx, dy = sx / m, sy / m
+        return (dx, dy), max(abs(gx * dx + gy * dy), self.g_min)
 
     def across_line(self, map: ProbabilisticMap, d_act: float) -> tuple[float, float] | None:
         """The unit direction across the line of the vehicle's last ``memory`` own samples (the
@@ -557,13 +628,15 @@ def make_linear_straddle(params: Sampling) -> Sampler:
 def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
                approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True,
-               climb: Climb | None = None, area_search: AreaSearch = AreaSearch()) -> Sampler:
+               climb: Climb | None = None, area_search: AreaSearch = AreaSearch(),
+               approach_m: float = math.inf) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
-    (``inf``: never), the climb of :class:`Climb` (``None``: not), the search's target from
+    (``inf``: never) or where every cell's crossing is estimated beyond ``approach_m`` m
+    (``inf``: never; :meth:`CrossingScore.approaching`), the climb of :class:`Climb` (``None``: not), the search's target from
     ``area_search`` (``AreaSearch(cover=False)``: the area's centre only, as before issue 20)."""
     score = CrossingScore(params.noise_variance, width_m, recency=recency, approach_decades=approach_decades,
-                          cell_resolution=cell_resolution)
+                          cell_resolution=cell_resolution, approach_m=approach_m)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
     return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb, area_search=area_search)
 
@@ -589,6 +662,6 @@ for _name, _factory in {
     "track": make_track,
     "track-nospread": lambda p: make_track(p, name="track-nospread", spread=None),
     "track-noapproach": lambda p: make_track(p, name="track-noapproach", approach_decades=math.inf),
-    "track-climb": lambda p: make_track(p, name="track-climb", climb=Climb()),
+    "track-climb": lambda p: make_track(p, name="track-climb", climb=Climb(), approach_m=CLIMB_APPROACH_M),
 }.items():
     register(_name, _factory)
