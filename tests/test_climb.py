@@ -54,8 +54,10 @@ def test_near_the_level_the_two_stages_decide_as_track():
     m = tail_map(CLUSTER, base=-7.2)  # 0.2 decade below 1e-7: within reach
     assert Climb().select(m, Climb().estimator(10.0), *POS, -7.0, make_sampler("track").params,
                           np.random.default_rng(0)) is None
+    from nbtrack.sampling.track import CLIMB_APPROACH_M, make_track
+
     a = make_sampler("track-climb").select(m, POS, 1e-7, np.random.default_rng(3))
-    b = make_sampler("track").select(m, POS, 1e-7, np.random.default_rng(3))
+    b = make_track(make_sampler("track").params, approach_m=CLIMB_APPROACH_M).select(m, POS, 1e-7, np.random.default_rng(3))
     assert (a.x, a.y) == (b.x, b.y)
 
 
