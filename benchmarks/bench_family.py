@@ -230,7 +230,7 @@ def main() -> None:
     ap.add_argument("--coverage-seeds", help="fly --coverage-hours only on these seeds (default: all)")
     ap.add_argument("--climb", help="fly track-climb with Climb(KEY=VALUE,...) instead of --sampler (ablations; approach_m=inf: "
                     "without make_track's approach_m), "
-                    "e.g. momentum=0, step_m=240, first_here=0, ridge=0 or revisit_m=0")
+                    "e.g. momentum=0, step_m=240, first_here=0 or revisit_m=0")
     ap.add_argument("--levels", default=",".join(f"{lv:g}" for lv in LEVELS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path)
@@ -241,7 +241,7 @@ def main() -> None:
     long_hours = max(args.hours, args.coverage_hours)
     climb = None
     if args.climb is not None:
-        kinds = {"memory": int, "ridge": int, "first_here": lambda v: v.lower() in ("1", "true", "yes")}
+        kinds = {"memory": int, "first_here": lambda v: v.lower() in ("1", "true", "yes")}
         climb = {k: kinds.get(k, float)(v) for k, v in (kv.split("=") for kv in args.climb.split(",") if kv)}
         args.sampler = f"track+climb({args.climb})"
     t0 = time.perf_counter()

@@ -140,9 +140,6 @@ CLIMB_MEMORY = 4
 #: the climb steps across that line (:meth:`Climb.across_line`).
 CLIMB_ACROSS_SHARE = 0.15
 CLIMB_REACH_SHARE = 0.7
-#: Own sample positions (the newest ones, besides where the vehicle stands) whose wide-fit slope
-#: directions are summed into the climb's direction (:meth:`Climb.slope_along`; 0: the slope here only).
-CLIMB_RIDGE = 0
 #: The climb gives way to the approach mode where its pick lies this close to one of the vehicle's
 #: own earlier samples, m (:meth:`Climb.revisits`; 0: never).
 CLIMB_REVISIT_M = 45.0
@@ -351,14 +348,11 @@ class Climb:
     memory: int = CLIMB_MEMORY
     first_here: bool = True
     across_share: float = CLIMB_ACROSS_SHARE
-    ridge: int = CLIMB_RIDGE
     revisit_m: float = CLIMB_REVISIT_M
 
     def __post_init__(self) -> None:
         if not (isinstance(self.revisit_m, (int, float)) and math.isfinite(self.revisit_m) and self.revisit_m >= 0):
             raise InputError("climb.revisit_m", self.revisit_m, "a finite distance >= 0 m")
-        if not (isinstance(self.ridge, int) and not isinstance(self.ridge, bool) and self.ridge >= 0):
-            raise InputError("climb.ridge", self.ridge, "an integer number of own samples >= 0")
         if not (isinstance(self.momentum, (int, float)) and math.isfinite(self.momentum) and self.momentum >= 0):
             raise InputError("climb.momentum", self.momentum, "a finite weight >= 0")
         if not (isinstance(self.across_share, (int, float)) and 0 <= self.across_share < 1):
@@ -424,11 +418,10 @@ class Climb:
                                  y + params.action_range * ok[1], level_log10, params, rng)
         if slope < self.g_min:
             return None
-        (dx, dy), slope = self.slope_along(map, estimator, x, y, gx, gy)
-        step = min(self.step_m, max(params.action_range, self.reach_share * abs(gap) / max(slope, self.g_min)))
+        step = min(self.step_m, max(params.action_range, self.reach_share * abs(gap) / slope))
         side = 1.0 if len(map) % 2 else -1.0
         turn = math.radians(self.zigzag_deg) * side
-        up = along_border(g, x, y, math.copysign(1.0, gap) * dx, math.copysign(1.0, gap) * dy, step)
+        up = along_border(g, x, y, math.copysign(1.0, gap) * gx / slope, math.copysign(1.0, gap) * gy / slope, step)
         if up is None:
             return None
         ux, uy = along_border(g, x, y, *self.heading(map, *up), step) or up
@@ -451,36 +444,6 @@ class Climb:
         own = map.column("vehicle") == map.vehicle
         d = np.hypot(map.column("x")[own] - x, map.column("y")[own] - y)
         return bool(d.size and d.min() <= self.revisit_m)
-
-    def slope_along(self, map: ProbabilisticMap, estimator: LocalLinearEstimator, x: float, y: float,
-                    gx: float, gy: float) -> tuple[tuple[float, float], float]:
-        """The climb's unit direction and the slope along it (log10 units per m): the sum of the
-        unit slope directions here (at ``(x, y)``, m: ``(gx, gy)``) and at the vehicle's ``ridge``
-        newest own sample positions elsewhere (the fits of the current map), and the slope here projected on it.
-
-        On a ridge's crest (a plume's centreline near the source) the wide fit's slope points
-        across the ridge, to whichever flank the last step landed on, so steps of 90-180 m
-        ping-pong across the crest (tuning plume 36: 300 s at one spot, 10^-6, ~950 m from the
-        10^-5 region). The slopes on the two flanks cancel across the ridge and add up along it;
-        on an even slope they agree and nothing changes. Where they cancel altogether (less than
-        a tenth left), or with ``ridge`` 0, the slope here."""
-        n = math.hypot(gx, gy)
-        ux, uy = gx / n, gy / n
-        xs, ys = map.column("x"), map.column("y")
-        own = np.flatnonzero(map.column("vehicle") == map.vehicle)[::-1]
-        own = own[np.hypot(xs[own] - x, ys[own] - y) > map.grid.dx][: self.ridge]  # not where it stands
-        sx, sy, k = ux, uy, 1
-        for i in own:
-            st = map.stats(Window.around(map.grid, float(xs[i]), float(ys[i]), 0.0), estimator)
-            px, py = float(st.grad_x.ravel()[0]), float(st.grad_y.ravel()[0])
-            pn = math.hypot(px, py)
-            if pn >= self.g_min:
-                sx, sy, k = sx + px / pn, sy + py / pn, k + 1
-        m = math.hypot(sx, sy)
-        if k == 1 or m < 0.1 * k:
-            return (ux, uy), n
-        dx, dy = sx / m, sy / m
-        return (dx, dy), max(abs(gx * dx + gy * dy), self.g_min)
 
     def across_line(self, map: ProbabilisticMap, d_act: float) -> tuple[float, float] | None:
         """The unit direction across the line of the vehicle's last ``memory`` own samples (the
