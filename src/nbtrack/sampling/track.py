@@ -34,8 +34,9 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   re-sampling one spot. Without the exclusion a vehicle at the source's cliff, where plane fits
   across the discontinuity are poor, re-sampled its own cell for minutes.
 - search: while no sample in reach is above the floor (nothing known about the plume), stage 1
-  is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
-  interior, never over the same ground.
+  is ``log K`` minus the distance to a target per ``d_act``: the work area's centre, then a
+  teammate's sighting or the nearest unvisited ground (:mod:`~nbtrack.sampling.search`); never
+  over the same ground.
 - spreading (:class:`Spread`, teams with several vehicles on one level): fresh trails alone do
   not separate vehicles on one level -- a follower sees the unvisited contour just beyond its
   leader inside its action area and leapfrogs it, so the pair moves as a pack (and, under the
@@ -52,8 +53,9 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   within 120 m, pairs at 6 m.)
 - the value gap at the grid's resolution (``cell_resolution``, :meth:`CrossingScore.value_scale`).
 - search: while no sample in reach is above the floor (nothing known about the plume), stage 1
-  is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
-  interior, never over the same ground.
+  is ``log K`` minus the distance to a target per ``d_act``: the work area's centre, then a
+  teammate's sighting or the nearest unvisited ground (:mod:`~nbtrack.sampling.search`); never
+  over the same ground.
 - spreading (:class:`Spread`, teams with several vehicles on one level): stage 1 subtracts
   ``A exp(-d_m / R)`` for each teammate ``m`` assigned the same level, ``d_m`` the distance from
   the cell to ``m``'s newest shared sample (for *every* teammate while travelling, i.e. in search
