@@ -34,8 +34,9 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   re-sampling one spot. Without the exclusion a vehicle at the source's cliff, where plane fits
   across the discontinuity are poor, re-sampled its own cell for minutes.
 - search: while no sample in reach is above the floor (nothing known about the plume), stage 1
-  is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
-  interior, never over the same ground.
+  is ``log K`` minus the distance to a target per ``d_act``: the work area's centre, then a
+  teammate's sighting or the nearest unvisited ground (:mod:`~nbtrack.sampling.search`); never
+  over the same ground.
 - spreading (:class:`Spread`, teams with several vehicles on one level): fresh trails alone do
   not separate vehicles on one level -- a follower sees the unvisited contour just beyond its
   leader inside its action area and leapfrogs it, so the pair moves as a pack (and, under the
@@ -52,8 +53,9 @@ still takes the candidate whose estimate is closest to the level (eq. 16). What 
   within 120 m, pairs at 6 m.)
 - the value gap at the grid's resolution (``cell_resolution``, :meth:`CrossingScore.value_scale`).
 - search: while no sample in reach is above the floor (nothing known about the plume), stage 1
-  is ``log K`` minus the distance to the work area's centre per ``d_act``: fly into the
-  interior, never over the same ground.
+  is ``log K`` minus the distance to a target per ``d_act``: the work area's centre, then a
+  teammate's sighting or the nearest unvisited ground (:mod:`~nbtrack.sampling.search`); never
+  over the same ground.
 - spreading (:class:`Spread`, teams with several vehicles on one level): stage 1 subtracts
   ``A exp(-d_m / R)`` for each teammate ``m`` assigned the same level, ``d_m`` the distance from
   the cell to ``m``'s newest shared sample (for *every* teammate while travelling, i.e. in search
@@ -85,6 +87,7 @@ from ..mapping import CellStats, ProbabilisticMap, Window
 from ..mapping.estimate import cell_index
 from ..mapping.gradient import LocalLinearEstimator
 from .base import Sampler, TeamContext, random_argmin, register
+from .search import AreaSearch
 from .two_stage import Proposal, TwoStageSampler, variance_score
 
 #: Closeness width w of the crossing score, m.
@@ -139,9 +142,14 @@ CLIMB_MEMORY = 4
 #: the climb steps across that line (:meth:`Climb.across_line`).
 CLIMB_ACROSS_SHARE = 0.15
 CLIMB_REACH_SHARE = 0.7
+#: The climb gives way to the approach mode where its pick lies this close to one of the vehicle's
+#: own earlier samples, m (:meth:`Climb.revisits`; 0: never).
+CLIMB_REVISIT_M = 45.0
 #: Smallest share of the climb's heading left along the border once the components that would
 #: leave the work area are removed; below it the slope leaves the area and the climb stops.
 CLIMB_BORDER_SHARE = 0.05
+#: ``track-climb``'s approach mode also where every cell's estimated crossing is farther than this, m (d_act).
+CLIMB_APPROACH_M = 90.0
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
 
@@ -176,6 +184,7 @@ class CrossingScore:
     gap_decades: float = DEFAULT_GAP_DECADES
     approach_decades: float = math.inf
     cell_resolution: bool = False
+    approach_m: float = math.inf
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
@@ -203,8 +212,18 @@ class CrossingScore:
         return np.maximum(self.gap_decades, np.minimum(half_cell, ON_LEVEL_DECADES))
 
     def approaching(self, stats: CellStats, level_log10: float) -> bool:
-        """True when every estimate of the window is more than ``approach_decades`` from the level."""
-        return bool(np.min(np.abs(stats.mean - level_log10)) > self.approach_decades)
+        """True when every estimate of the window is more than ``approach_decades`` from the level,
+        or (with ``approach_m`` finite) every cell's estimated distance to the crossing ``delta`` is
+        more than ``approach_m`` (m): the crossing lies beyond the action area.
+
+        The second test (``track-climb``): within 0.5 decade of the level but ~100 m from it, on a
+        plateau of the 35 m fits next to a cliff plume's source, every cell's score is dominated
+        by its value gap (0.3-0.4 decade, ~80 log units) and the cells next to the vehicle's own
+        samples win; tuning plume 34 (cliff, 10^-5) sampled one cell 94 times in 210 s."""
+        if np.min(np.abs(stats.mean - level_log10)) > self.approach_decades:
+            return True
+        return bool(math.isfinite(self.approach_m)
+                    and np.min(crossing_distance(stats, level_log10, self.g_min)) > self.approach_m)
 
     def uncertainty(self, stats: CellStats) -> np.ndarray:
         """K (Kalman gain) or, with ``recency``, ``1 - freshness`` (floored at :data:`MIN_UNCERTAINTY`)."""
@@ -331,8 +350,11 @@ class Climb:
     memory: int = CLIMB_MEMORY
     first_here: bool = True
     across_share: float = CLIMB_ACROSS_SHARE
+    revisit_m: float = CLIMB_REVISIT_M
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.revisit_m, (int, float)) and math.isfinite(self.revisit_m) and self.revisit_m >= 0):
+            raise InputError("climb.revisit_m", self.revisit_m, "a finite distance >= 0 m")
         if not (isinstance(self.momentum, (int, float)) and math.isfinite(self.momentum) and self.momentum >= 0):
             raise InputError("climb.momentum", self.momentum, "a finite weight >= 0")
         if not (isinstance(self.across_share, (int, float)) and 0 <= self.across_share < 1):
@@ -408,7 +430,22 @@ class Climb:
         ax = x + step * (ux * math.cos(turn) - uy * math.sin(turn))
         ay = y + step * (ux * math.sin(turn) + uy * math.cos(turn))
         ax, ay = min(max(ax, g.xmin), g.xmax), min(max(ay, g.ymin), g.ymax)
-        return self.near(map, estimator, x, y, ax, ay, level_log10, params, rng)
+        prop = self.near(map, estimator, x, y, ax, ay, level_log10, params, rng)
+        return None if self.revisits(map, prop.x, prop.y) else prop
+
+    def revisits(self, map: ProbabilisticMap, x: float, y: float) -> bool:
+        """True where ``(x, y)`` (m) lies within ``revisit_m`` of one of the vehicle's own samples.
+
+        Near a small region the wide fit (150 m kernel) averages over the peak, its slope can point
+        back to where the vehicle came from, and the climb fell into a cycle between two spots:
+        tuning plume 24 (narrow, 10^-5) sampled the same two cells 200 m from its region for 700 s
+        (44 samples). Where the climb's pick comes back to its own ground, the approach mode (a
+        35 m fit, never re-sampling a recent cell) takes that step instead."""
+        if self.revisit_m <= 0:
+            return False
+        own = map.column("vehicle") == map.vehicle
+        d = np.hypot(map.column("x")[own] - x, map.column("y")[own] - y)
+        return bool(d.size and d.min() <= self.revisit_m)
 
     def across_line(self, map: ProbabilisticMap, d_act: float) -> tuple[float, float] | None:
         """The unit direction across the line of the vehicle's last ``memory`` own samples (the
@@ -471,9 +508,12 @@ class TrackingSampler(TwoStageSampler):
     """
 
     def __init__(self, params: Sampling, score, estimator, name: str, search: bool = True,
-                 spread: Spread | None = None, climb: Climb | None = None):
+                 spread: Spread | None = None, climb: Climb | None = None,
+                 area_search: AreaSearch = AreaSearch()):
         super().__init__(params, score, estimator, name)
         self.search = search
+        self.area_search = area_search
+        self._rng: np.random.Generator | None = None  # the current select's generator (search ties)
         self.spread = spread
         self.climb = climb
         self._climb_estimators: dict[float, LocalLinearEstimator] = {}
@@ -481,6 +521,7 @@ class TrackingSampler(TwoStageSampler):
 
     def select(self, map: ProbabilisticMap, position, level: float, rng: np.random.Generator):
         """The climb's step (:class:`Climb`) while the level is far out of reach, else both stages."""
+        self._rng = rng
         if self.climb is not None:
             dx = map.grid.dx
             if dx not in self._climb_estimators:
@@ -500,7 +541,7 @@ class TrackingSampler(TwoStageSampler):
         while tracking, away from teammates on the same level; while travelling (search or
         approach mode), away from every teammate."""
         searching = self.search and not np.any(stats.mean > stats_prior(stats, map) + PLUME_SEEN_DECADES)
-        score = self._search_score(map, stats) if searching else super().stage1(map, stats, level_log10, own)
+        score = self._search_score(map, stats, own) if searching else super().stage1(map, stats, level_log10, own)
         if self.spread is None or self.team is None or len(self.team.levels) != self.team.n_vehicles:
             return score
         approaching = getattr(self.score, "approaching", None)
@@ -510,10 +551,15 @@ class TrackingSampler(TwoStageSampler):
             return score
         return score + self.spread.penalty(map, stats.window, mates).ravel()
 
-    def _search_score(self, map: ProbabilisticMap, stats: CellStats) -> np.ndarray:
-        """``log K - dist(cell, work-area centre) / d_act`` (flat)."""
+    def _search_score(self, map: ProbabilisticMap, stats: CellStats, own: tuple[int, int]) -> np.ndarray:
+        """``log K - dist(cell, target) / d_act`` (flat), the target that of :attr:`area_search`
+        (:class:`~nbtrack.sampling.search.AreaSearch`: the area's centre first)."""
         g, w = map.grid, stats.window
-        cy, cx = (g.ymin + g.ymax) / 2, (g.xmin + g.xmax) / 2
+        x, y = g.centre_of(*own)
+        team = self.team is not None and self.team.n_vehicles > 1
+        mates = Spread().mates(map, self.team, None) if team else np.zeros((0, 2))
+        d_com = self.team.control.d_com if team else math.inf
+        cx, cy = self.area_search.target(map, float(x), float(y), mates, d_com, self._rng)
         ys, xs = g.y[w.iy0:w.iy1], g.x[w.ix0:w.ix1]
         dist = np.hypot(ys[:, None] - cy, xs[None, :] - cx)
         score = np.log(kalman_gain(stats.precision, map.sigma2)) - dist / self.params.action_range
@@ -547,14 +593,17 @@ def make_linear_straddle(params: Sampling) -> Sampler:
 def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = DEFAULT_WIDTH_M,
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
                approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True,
-               climb: Climb | None = None) -> Sampler:
+               climb: Climb | None = None, area_search: AreaSearch = AreaSearch(),
+               approach_m: float = math.inf) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
-    (``inf``: never), the climb of :class:`Climb` (``None``: not)."""
+    (``inf``: never) or where every cell's crossing is estimated beyond ``approach_m`` m
+    (``inf``: never; :meth:`CrossingScore.approaching`), the climb of :class:`Climb` (``None``: not), the search's target from
+    ``area_search`` (``AreaSearch(cover=False)``: the area's centre only, as before issue 20)."""
     score = CrossingScore(params.noise_variance, width_m, recency=recency, approach_decades=approach_decades,
-                          cell_resolution=cell_resolution)
+                          cell_resolution=cell_resolution, approach_m=approach_m)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
-    return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb)
+    return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb, area_search=area_search)
 
 
 #: The tracking strategies, registered by name:
@@ -578,6 +627,6 @@ for _name, _factory in {
     "track": make_track,
     "track-nospread": lambda p: make_track(p, name="track-nospread", spread=None),
     "track-noapproach": lambda p: make_track(p, name="track-noapproach", approach_decades=math.inf),
-    "track-climb": lambda p: make_track(p, name="track-climb", climb=Climb()),
+    "track-climb": lambda p: make_track(p, name="track-climb", climb=Climb(), approach_m=CLIMB_APPROACH_M),
 }.items():
     register(_name, _factory)
