@@ -3,7 +3,7 @@ time-mean figures of the map at t against the truth at t (t >= output.settle_hou
 
     python benchmarks/table_over_time.py campaigns/veering-eval/results.csv campaigns/veering-lawnmower/results.csv
 
-Groups are (scenario, strategy, sampling.process_noise); per level: seeds, the mean over seeds of
+Groups are (scenario, strategy, sampling.map_frame, sampling.process_noise); per level: seeds, the mean over seeds of
 ``f1_time_mean`` (and its smallest seed value), of ``contour_mean_m_time_mean`` (its largest), the
 worst F1 at any time of any seed, the lag; per group the smallest connectivity share, the smallest
 pair distance between steps and the fallbacks (sum). Only runs with status ok count.
@@ -34,21 +34,23 @@ def main() -> None:
     args = ap.parse_args()
     df = pd.concat([pd.read_csv(t) for t in args.tables], ignore_index=True)
     df = df[df["status"] == "ok"]
-    if "sampling.process_noise" not in df:
-        df["sampling.process_noise"] = float("nan")
-    unset = df["sampling.process_noise"].isna()  # not varied: the run's own scenario says
-    df.loc[unset, "sampling.process_noise"] = [scenario.load(Path(f) / "config.toml").sampling.process_noise
-                                               for f in df.loc[unset, "folder"]]
+    for name, col in (("process_noise", "sampling.process_noise"), ("map_frame", "sampling.map_frame")):
+        if col not in df:
+            df[col] = None
+        unset = df[col].isna()  # not varied: the run's own scenario says
+        df.loc[unset, col] = [getattr(scenario.load(Path(f) / "config.toml").sampling, name)
+                              for f in df.loc[unset, "folder"]]
+    df["sampling.process_noise"] = df["sampling.process_noise"].astype(float)
     tags = sorted({c[len("f1_time_mean_"):] for c in df.columns if c.startswith("f1_time_mean_")}, key=float)
-    print("| scenario | strategy | q | level | seeds | F1 time-mean (min seed) | contour mean m (max seed) "
+    print("| scenario | strategy | frame | q | level | seeds | F1 time-mean (min seed) | contour mean m (max seed) "
           "| worst F1 | lag s | connectivity | min pair m | fallbacks |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    keys = ["scenario", "strategy", "sampling.process_noise"]
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    keys = ["scenario", "strategy", "sampling.map_frame", "sampling.process_noise"]
     for key, g in df.groupby(keys, dropna=False):
         for tag in tags:
             f1, d = g[f"f1_time_mean_{tag}"].astype(float), g[f"contour_mean_m_time_mean_{tag}"].astype(float)
             d = d.fillna(math.inf)  # a time with no mapped contour: infinite distance (null in JSON)
-            print(f"| {key[0]} | {key[1]} | {key[2]:g} | {tag} | {', '.join(map(str, sorted(g['seed'])))} | "
+            print(f"| {key[0]} | {key[1]} | {key[2]} | {key[3]:g} | {tag} | {', '.join(map(str, sorted(g['seed'])))} | "
                   f"{fmt(f1.mean(), '.3f')} ({fmt(f1.min(), '.3f')}) | {fmt(d.mean(), '.0f')} ({fmt(d.max(), '.0f')}) | "
                   f"{fmt(g[f'f1_worst_{tag}'].astype(float).min(), '.3f')} | "
                   f"{fmt(g[f'sample_age_median_s_time_median_{tag}'].astype(float).median(), '.0f')} | "

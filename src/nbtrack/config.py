@@ -67,6 +67,15 @@ class Sampling(Section):
     process_noise: float = Field(default=0.0, ge=0, description="q, random-walk process noise of each cell's "
                                  "log10 concentration, (log10 units)^2/s: a sample of age a counts with variance "
                                  "sigma^2 + q a (0: the paper's static map; docs/dynamic.md)")
+    map_frame: Literal["ground", "plume"] = Field(
+        default="ground", description="ground: samples stay where they were taken (the paper); plume: the maps "
+        "re-project every sample about the source by the change of the measured wind since it was taken "
+        "(needs a field with a wind schedule; docs/dynamic.md, 'A map in the plume's frame')")
+    frame_source: tuple[float, float] | None = Field(
+        default=None, description="the source position [x, y] m the plume frame turns about (an assumption of "
+        "the frame; None: the field's own source)")
+    frame_dilution: bool = Field(default=True, description="plume frame: shift each sample's log10 value by "
+                                 "log10(u_sample / u_now), the 1/u dilution of the Gaussian plume")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Sampling":

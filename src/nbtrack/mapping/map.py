@@ -7,6 +7,11 @@ the samples taken, not with the area (a 100 km x 100 km grid at 10 m costs nothi
 
 Knowledge is a set of samples, so merging two maps is the union of their ids: commutative,
 associative and idempotent, and no sample is counted twice (SPEC decision 2).
+
+A map in the plume's frame (issue 16, :mod:`nbtrack.mapping.frame`) keeps the same samples, each
+with the wind measured when it was taken, and answers queries from their re-projection to the
+wind of its newest sample (rounded to the frame's lattice; re-projected only when that changes):
+a function of the set of samples, so merging stays a union.
 """
 
 from __future__ import annotations
@@ -18,15 +23,19 @@ import numpy as np
 
 from ..errors import InputError
 from ..grid import Grid
+from .frame import PlumeFrame
 from .estimate import (PAPER_D_IMP_M, PAPER_R_I, CellStats, Estimator, ImpactAreaEstimator, SampleView, Window,
                        age_weight, cell_index, half_width_cells, literal_kernel)
 
 #: Bits of a sample id below the vehicle number: id = vehicle * 2**ID_BITS + own sequence number.
 ID_BITS = 40
 
-#: One stored sample: its record plus its cell (derived from x, y on the map's grid).
+#: One stored sample: its record plus its cell (derived from x, y on the map's grid) and the wind
+#: measured with it (direction deg from, speed m/s; NaN where not measured: maps in the ground frame).
 ROW_DTYPE = np.dtype([("id", np.int64), ("vehicle", np.int32), ("t", float), ("x", float), ("y", float),
-                      ("z", float), ("iy", np.int64), ("ix", np.int64)])
+                      ("z", float), ("iy", np.int64), ("ix", np.int64), ("wind_dir", float), ("wind_speed", float)])
+#: Columns an older checkpoint may lack (filled with NaN: no wind measured).
+_OPTIONAL_COLUMNS = ("wind_dir", "wind_speed")
 
 
 def sample_id(vehicle: int, seq: int) -> int:
@@ -36,7 +45,8 @@ def sample_id(vehicle: int, seq: int) -> int:
 
 @dataclass(frozen=True)
 class Sample:
-    """One measurement: ``z`` is the measured log10 concentration (kg m-3) at ``(x, y)`` m, time ``t`` s."""
+    """One measurement: ``z`` is the measured log10 concentration (kg m-3) at ``(x, y)`` m, time ``t`` s;
+    ``wind_dir`` (deg, from) and ``wind_speed`` (m/s) the wind measured with it (NaN: none)."""
 
     id: int
     vehicle: int
@@ -44,6 +54,8 @@ class Sample:
     x: float
     y: float
     z: float
+    wind_dir: float = math.nan
+    wind_speed: float = math.nan
 
 
 class ProbabilisticMap:
@@ -68,10 +80,15 @@ class ProbabilisticMap:
         ``q``, (log10 units)^2 per s: each cell's log10 concentration is a random walk, so a
         sample of age ``a`` counts with variance ``sigma2 + q a`` (issue 16, maps that forget;
         :func:`~nbtrack.mapping.estimate.age_weight`). 0 (the default) is the paper's static map.
+    frame:
+        A :class:`~nbtrack.mapping.frame.PlumeFrame`: queries see the samples re-projected to
+        the wind of the newest sample (every sample must then carry its wind); None (the
+        default): the ground frame, the samples where they were taken.
     """
 
     def __init__(self, grid: Grid, vehicle: int = 0, *, sigma2: float = 1e-4, floor: float = 1e-12,
-                 estimator: Estimator | None = None, bucket_cells: int = 32, process_noise: float = 0.0):
+                 estimator: Estimator | None = None, bucket_cells: int = 32, process_noise: float = 0.0,
+                 frame: PlumeFrame | None = None):
         if not (math.isfinite(sigma2) and sigma2 > 0):
             raise InputError("sigma2", sigma2, "a finite noise variance > 0 (log10 units)^2")
         if not (math.isfinite(floor) and floor > 0):
@@ -89,6 +106,9 @@ class ProbabilisticMap:
         self.prior_mean = math.log10(floor)
         self.process_noise = float(process_noise)
         self._t_max = -math.inf  # newest sample time in the map, s: "now" for the age weights
+        self.frame = frame
+        self._newest_row = -1  # row of the newest sample (largest t, then id): its wind is the reference
+        self._projection: _Projection | None = None
         self.estimator = estimator if estimator is not None else ImpactAreaEstimator(
             literal_kernel(half_width_cells(PAPER_D_IMP_M, grid.dx), PAPER_R_I))
         self._bucket = int(bucket_cells)
@@ -124,17 +144,20 @@ class ProbabilisticMap:
     def sample_records(self) -> list[Sample]:
         """All samples as :class:`Sample` records, sorted by id."""
         v = self.samples()
-        return [Sample(int(i), int(ve), float(t), float(x), float(y), float(z))
-                for i, ve, t, x, y, z in zip(v.id, v.vehicle, v.t, v.x, v.y, v.z)]
+        r = self._rows[: self._n][np.argsort(self._rows["id"][: self._n], kind="stable")]
+        return [Sample(int(i), int(ve), float(t), float(x), float(y), float(z), float(wd), float(ws))
+                for i, ve, t, x, y, z, wd, ws in zip(v.id, v.vehicle, v.t, v.x, v.y, v.z, r["wind_dir"], r["wind_speed"])]
 
     # --- adding ------------------------------------------------------------------------------
-    def record(self, t: float, x: float, y: float, z: float) -> int:
-        """Add the owner's own new measurement (log10 value ``z`` at ``(x, y)`` m, time ``t`` s); its id."""
+    def record(self, t: float, x: float, y: float, z: float, wind: tuple[float, float] | None = None) -> int:
+        """Add the owner's own new measurement (log10 value ``z`` at ``(x, y)`` m, time ``t`` s, in the
+        measured ``wind`` (direction deg from, speed m/s), if any); its id."""
         while sample_id(self.vehicle, self._own_seq) in self._row_of:
             self._own_seq += 1
         sid = sample_id(self.vehicle, self._own_seq)
         self._own_seq += 1
-        self.add(Sample(sid, self.vehicle, t, x, y, z))
+        wd, ws = wind if wind is not None else (math.nan, math.nan)
+        self.add(Sample(sid, self.vehicle, t, x, y, z, float(wd), float(ws)))
         return sid
 
     def add(self, sample: Sample) -> bool:
@@ -146,9 +169,10 @@ class ProbabilisticMap:
             raise InputError("sample.(x, y)", (sample.x, sample.y), f"a point inside the work area {self.grid.extent}")
         if not math.isfinite(sample.z):
             raise InputError("sample.z", sample.z, "a finite log10 concentration")
-        iy, ix = cell_index(self.grid, sample.x, sample.y)
-        self._append(np.array([(sample.id, sample.vehicle, sample.t, sample.x, sample.y, sample.z, iy, ix)],
-                              dtype=ROW_DTYPE))
+        row = np.array([(sample.id, sample.vehicle, sample.t, sample.x, sample.y, sample.z,
+                         *cell_index(self.grid, sample.x, sample.y), sample.wind_dir, sample.wind_speed)], dtype=ROW_DTYPE)
+        self._check_wind(row)
+        self._append(row)
         return True
 
     def absorb(self, other: "ProbabilisticMap", start: int = 0, stop: int | None = None) -> int:
@@ -178,8 +202,21 @@ class ProbabilisticMap:
             keep = sorted(first.values())
         if not keep:
             return 0
-        self._append(rows if len(keep) == len(ids) else rows[np.asarray(keep)])
+        rows = rows if len(keep) == len(ids) else rows[np.asarray(keep)]
+        self._check_wind(rows)
+        self._append(rows)
         return len(keep)
+
+    def _check_wind(self, rows: np.ndarray) -> None:
+        """A map in the plume frame takes only samples with a measured wind (direction finite, speed > 0)."""
+        if self.frame is None:
+            return
+        ok = np.isfinite(rows["wind_dir"]) & np.isfinite(rows["wind_speed"]) & (rows["wind_speed"] > 0)
+        if not ok.all():
+            bad = rows[np.argmin(ok)]
+            raise InputError("sample.wind", (float(bad["wind_dir"]), float(bad["wind_speed"])),
+                             "the wind measured with the sample (direction deg, speed > 0 m/s): a map in the "
+                             "plume frame (sampling.map_frame = \"plume\") re-projects every sample with it")
 
     def state_dict(self) -> dict:
         """The samples (one array per column of :data:`ROW_DTYPE`, insertion order) and the own counter."""
@@ -192,6 +229,9 @@ class ProbabilisticMap:
         k = len(cols["id"])
         rows = np.empty(k, dtype=ROW_DTYPE)
         for name in ROW_DTYPE.names:
+            if name in _OPTIONAL_COLUMNS and name not in cols:
+                rows[name] = math.nan
+                continue
             if len(cols[name]) != k:
                 raise ValueError(f"map {self.vehicle}: column {name} has {len(cols[name])} rows, not {k}")
             rows[name] = cols[name]
@@ -210,7 +250,8 @@ class ProbabilisticMap:
     def copy(self) -> "ProbabilisticMap":
         """An independent map with the same samples and settings."""
         out = ProbabilisticMap(self.grid, self.vehicle, sigma2=self.sigma2, floor=self.floor,
-                               estimator=self.estimator, bucket_cells=self._bucket, process_noise=self.process_noise)
+                               estimator=self.estimator, bucket_cells=self._bucket, process_noise=self.process_noise,
+                               frame=self.frame)
         out.merge(self)
         out._own_seq = self._own_seq
         return out
@@ -233,6 +274,8 @@ class ProbabilisticMap:
             self._buckets.setdefault((cy // b, cx // b), []).append(row)
             if v not in self._newest or tuple(key[row]) > tuple(key[self._newest[v]]):
                 self._newest[v] = row
+            if self._newest_row < 0 or tuple(key[row]) > tuple(key[self._newest_row]):
+                self._newest_row = row
         self._n = hi
 
     # --- queries ---------------------------------------------------------------------------
@@ -255,7 +298,13 @@ class ProbabilisticMap:
     def samples_in(self, window: Window, t_now: float | None = None) -> SampleView:
         """The samples whose cell lies in ``window`` (which may extend beyond the grid), by id.
 
-        With process noise each carries its age weight at ``t_now`` (s; default :attr:`now`)."""
+        With process noise each carries its age weight at ``t_now`` (s; default :attr:`now`). In
+        the plume frame: the samples whose *re-projected* cell lies in ``window``, with their
+        re-projected positions, cells and values (:meth:`projected`)."""
+        if self.frame is not None and self._n:
+            p = self.projected()
+            keep = p.inside & (p.iy >= window.iy0) & (p.iy < window.iy1) & (p.ix >= window.ix0) & (p.ix < window.ix1)
+            return self._view(np.flatnonzero(keep), t_now, p)
         b = self._bucket
         rows: list[int] = []
         for by in range(window.iy0 // b, (window.iy1 - 1) // b + 1):
@@ -272,12 +321,56 @@ class ProbabilisticMap:
         est = estimator if estimator is not None else self.estimator
         return est.estimate(self.samples_in(window.grown(est.reach), t_now), window, self.sigma2, self.prior_mean)
 
-    def _view(self, rows: np.ndarray, t_now: float | None = None) -> SampleView:
-        """Columns of ``rows`` sorted by id; with process noise, their age weights at ``t_now``."""
+    def projected(self) -> "_Projection":
+        """The samples re-projected to the reference wind (plume frame only): the newest sample's
+        wind on the frame's lattice. All rows are re-projected when the reference changes, new rows
+        appended otherwise; cells outside the grid are marked (``inside`` False)."""
+        ref = self.frame.reference(*self._rows[["wind_dir", "wind_speed"]][self._newest_row].tolist())
+        p = self._projection
+        if p is None or p.ref != ref:
+            p = self._projection = _Projection(ref, np.empty(0), np.empty(0), np.empty(0), np.empty(0, np.int64),
+                                               np.empty(0, np.int64), np.empty(0, bool))
+        if p.x.size < self._n:
+            self._projection = p = p.extended(self, p.x.size, self._n)
+        return p
+
+    def _view(self, rows: np.ndarray, t_now: float | None = None, projection: "_Projection | None" = None) -> SampleView:
+        """Columns of ``rows`` sorted by id (positions, cells and values of ``projection`` if given);
+        with process noise, their age weights at ``t_now``."""
+        order = np.argsort(self._rows["id"][rows], kind="stable")
+        rows = rows[order]
         picked = self._rows[rows]
-        picked = picked[np.argsort(picked["id"], kind="stable")]
         weight = None
         if self.process_noise > 0:
             now = self._t_max if t_now is None else float(t_now)
             weight = age_weight(now - picked["t"], self.sigma2, self.process_noise)
-        return SampleView(*(picked[name] for name in ROW_DTYPE.names), weight=weight)
+        cols = {name: picked[name] for name in ("id", "vehicle", "t", "x", "y", "z", "iy", "ix")}
+        if projection is not None:
+            cols.update(x=projection.x[rows], y=projection.y[rows], z=projection.z[rows], iy=projection.iy[rows],
+                        ix=projection.ix[rows])
+        return SampleView(**cols, weight=weight)
+
+
+@dataclass(frozen=True)
+class _Projection:
+    """A map's samples (insertion rows ``[0, len)``) re-projected to the reference wind ``ref``:
+    positions m, log10 values, cells (clipped) and whether the position lies in the work area."""
+
+    ref: tuple[int, int]
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    iy: np.ndarray
+    ix: np.ndarray
+    inside: np.ndarray
+
+    def extended(self, m: ProbabilisticMap, lo: int, hi: int) -> "_Projection":
+        """This projection with ``m``'s rows ``[lo, hi)`` added."""
+        r = m._rows[lo:hi]
+        x, y, z = m.frame.project(r["x"], r["y"], r["z"], r["wind_dir"], r["wind_speed"], self.ref, m.prior_mean)
+        g = m.grid
+        inside = (x >= g.xmin) & (x <= g.xmax) & (y >= g.ymin) & (y <= g.ymax)
+        iy, ix = g.cell_of(x, y)
+        return _Projection(self.ref, *(np.concatenate([a, b]) for a, b in
+                                       ((self.x, x), (self.y, y), (self.z, z), (self.iy, np.asarray(iy, np.int64)),
+                                        (self.ix, np.asarray(ix, np.int64)), (self.inside, inside))))

@@ -213,7 +213,7 @@ def movie_writer(path: Path, fps: int):
 
 def animate(path: Path, grid: Grid, true_log10, floor_log10, levels, traj_time_s, traj_xy, traj_target,
             sample_time_s, sample_vehicle, sample_xy, sample_log10, frames: int = 60, fps: int = 10,
-            truth_of=None, sigma2: float = 1e-4, process_noise: float = 0.0) -> Path:
+            truth_of=None, sigma2: float = 1e-4, process_noise: float = 0.0, in_frame=None) -> Path:
     """An animation of a run: the true field at t (left) beside the map as it stands at t (right),
     the vehicles, their targets and sampling points; the true contours at t dashed on both.
 
@@ -221,7 +221,8 @@ def animate(path: Path, grid: Grid, true_log10, floor_log10, levels, traj_time_s
     columns (time s, vehicle, (k, 2) positions m, measured log10 kg/m^3). ``truth_of(t)`` gives
     the true log10 field at mission time ``t`` on ``grid`` (a dynamic field); without it
     ``true_log10`` is the truth throughout. The map at t is :func:`~nbtrack.metrics.reconstruct_at`
-    with the run's noise ``sigma2`` and ``process_noise``. Both are drawn on a grid coarsened to at
+    with the run's noise ``sigma2`` and ``process_noise``, of the samples as ``in_frame(t)``
+    places them (``(x, y, z)`` columns; the plume frame's re-projection) if given. Both are drawn on a grid coarsened to at
     most 250 x 250 cells. Writes an mp4 where ffmpeg is installed and ``path`` ends in .mp4, else a
     GIF (:func:`movie_writer`); returns the file written.
     """
@@ -264,8 +265,8 @@ def animate(path: Path, grid: Grid, true_log10, floor_log10, levels, traj_time_s
             t = traj_time_s[k]
             seen = sample_time_s <= t
             truth = coarsen(truth_of(t)) if truth_of is not None else static_truth
-            rec = reconstruct_at(t, sample_time_s, sample_xy[:, 0], sample_xy[:, 1], sample_log10, coarse,
-                                 floor_log10, sigma2, process_noise)
+            mx, my, mz = in_frame(t) if in_frame is not None else (sample_xy[:, 0], sample_xy[:, 1], sample_log10)
+            rec = reconstruct_at(t, sample_time_s, mx, my, mz, coarse, floor_log10, sigma2, process_noise)
             for i, (im, shown) in enumerate(zip(images, (truth, rec))):
                 im.set_data(np.ma.masked_less_equal(shown, floor_log10))
                 if contours[i] is not None:

@@ -237,6 +237,27 @@ class Instant:
         return self._known[key]
 
 
+def wind_of(field, t) -> tuple[np.ndarray, np.ndarray] | None:
+    """The wind of ``field`` at field times ``t`` s, ``(direction deg from, speed m/s)``, from its wind
+    schedule (the puff model's :meth:`~nbtrack.plume.PuffField.wind`); None for a field without one
+    (a NetCDF file, the steady default plume). An :class:`Instant` answers for its own time."""
+    if isinstance(field, Instant):
+        field, t = field.field, field.t
+    wind = getattr(field, "wind", None)
+    if wind is None:
+        return None
+    direction, speed, _ = wind(t)
+    return direction, speed
+
+
+def source_of(field) -> tuple[float, float] | None:
+    """The source position ``(x, y)`` m a field knows (the puff model's), or None."""
+    config = getattr(field.field if isinstance(field, Instant) else field, "config", None)
+    if config is None or not hasattr(config, "source_x"):
+        return None
+    return float(config.source_x), float(config.source_y)
+
+
 def at_time(field, t: float):
     """``field`` as seen at field time ``t`` s: the field itself when static (nothing changes, so
     static missions are untouched), else an :class:`Instant`."""

@@ -28,6 +28,7 @@ from ..config import Control, Sampling
 from ..errors import InputError
 from ..grid import Grid
 from ..mapping import CellStats, ImpactAreaEstimator, ProbabilisticMap, half_width_cells, make_kernel
+from ..mapping.frame import PlumeFrame
 
 #: Scores (stage 1) or distances (stage 2) closer than this are ties, in their own units.
 TIE_TOL = 1e-9
@@ -78,10 +79,12 @@ def impact_estimator(sampling: Sampling, dx: float) -> ImpactAreaEstimator:
     return ImpactAreaEstimator(kernel)
 
 
-def new_map(sampling: Sampling, grid: Grid, vehicle: int = 0) -> ProbabilisticMap:
-    """An empty map for ``vehicle`` on ``grid`` with ``sampling``'s noise, floor and estimator."""
+def new_map(sampling: Sampling, grid: Grid, vehicle: int = 0, frame: PlumeFrame | None = None) -> ProbabilisticMap:
+    """An empty map for ``vehicle`` on ``grid`` with ``sampling``'s noise, floor and estimator, in the
+    plume ``frame`` if given (``sampling.map_frame = "plume"``; the caller knows the source)."""
     return ProbabilisticMap(grid, vehicle, sigma2=sampling.noise_variance, floor=sampling.floor,
-                            estimator=impact_estimator(sampling, grid.dx), process_noise=sampling.process_noise)
+                            estimator=impact_estimator(sampling, grid.dx), process_noise=sampling.process_noise,
+                            frame=frame)
 
 
 # --- the team ---------------------------------------------------------------------------------

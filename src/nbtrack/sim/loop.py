@@ -46,6 +46,7 @@ from ..plume.puff import PuffField
 from ..sampling import TeamContext, bind_team, make_sampler, new_map
 from ..scenario import Puff, Scenario, from_toml, paper_scenario
 from . import checkpoint, faults, folder
+from .frame import plume_frame
 from .recorder import Recorder, write_faults
 from .results import Result, evaluate, write_folder
 from .timeline import Timeline
@@ -146,9 +147,10 @@ def team_context(scn: Scenario, fld: Field, vehicle: int) -> TeamContext:
 def build_vehicles(scn: Scenario, fld: Field) -> list[Vehicle]:
     """The scenario's team at its starts: samplers bound to the team, empty maps, seeded generators."""
     rngs = generators(scn.seed, len(scn.vehicles))
+    frame = plume_frame(scn, fld)
     return [Vehicle(i, v.start, v.level,
                     bind_team(make_sampler(v.strategy or scn.sampling.strategy, scn.sampling), team_context(scn, fld, i)),
-                    new_map(scn.sampling, fld.grid, i), scn.sampling, rngs[i])
+                    new_map(scn.sampling, fld.grid, i, frame), scn.sampling, rngs[i])
             for i, v in enumerate(scn.vehicles)]
 
 

@@ -163,7 +163,7 @@ def _figures(figs: Path, result: Result, truth: np.ndarray, final: np.ndarray, t
         tracks = [rec.trajectory[:k, v, :2] for v in range(rec.n_vehicles)]
         samples = [xy[(vehicle_col == v) & (time_col <= t)] for v in range(rec.n_vehicles)]
         field_t = final if t == t_end else result.snapshot_maps[t] if t in result.snapshot_maps \
-            else reconstruction_at(rec, fld, t, scn)
+            else reconstruction_at(rec, result.flown, t, scn)
         truth_t = truth if t == t_end else truth_at(scn, result.flown, t).log10(scn.sampling.floor)
         plots.snapshot(figs / f"fig3{letter}_{t / 3600:.1f}h.png", fld.grid, truth_t, field_t, floor_l, scn.levels,
                        tracks, samples, f"t = {t / 3600:.1f} h (every 5th sampling point)", centres=centres)
@@ -202,14 +202,24 @@ def animate_folder(folder: Path, out: Path | None = None, frames: int = 60, fiel
         raise InputError("samples.csv", str(folder / "samples.csv"),
                          f"measured concentrations > 0 and vehicle numbers 0..{n - 1}")
     out = Path(out) if out is not None else folder / "animation.mp4"
-    truth_of = None
+    truth_of = in_frame = None
     if field is not None and getattr(field, "is_dynamic", False):
         def truth_of(t: float) -> np.ndarray:
             return truth_at(scn, field, t).log10(scn.sampling.floor)
+    if scn.sampling.map_frame == "plume":  # the map at t as the run's maps and metrics saw it
+        if field is None:
+            raise InputError("sampling.map_frame", "plume", "the run's field (its wind re-projects the samples): "
+                             f"{scn.plume!r} could not be loaded")
+        tl = Timeline(scn, field)
+        taken = {"t": smp[:, 0], "x": smp[:, 2], "y": smp[:, 3], "z": np.log10(smp[:, 4])}
+
+        def in_frame(t: float):
+            s = tl.in_frame(taken, t)
+            return s["x"], s["y"], s["z"]
     return plots.animate(out, grid, truth, np.log10(scn.sampling.floor), scn.levels, traj[:, 0, 0],
                          traj[:, :, 2:4], traj[:, :, 8:10], smp[:, 0], smp[:, 1].astype(int), smp[:, 2:4],
                          np.log10(smp[:, 4]), frames=frames, truth_of=truth_of, sigma2=scn.sampling.noise_variance,
-                         process_noise=scn.sampling.process_noise)
+                         process_noise=scn.sampling.process_noise, in_frame=in_frame)
 
 
 def _read_table(path: Path, columns: int) -> np.ndarray:

@@ -23,6 +23,7 @@ from .. import metrics
 from ..grid import Grid
 from ..plume import Field
 from ..scenario import Scenario
+from .frame import plume_frame, samples_in_frame
 from .recorder import Recorder
 
 
@@ -43,6 +44,7 @@ class Timeline:
 
     def __init__(self, scn: Scenario, fld):
         self.scenario, self.field = scn, fld
+        self.frame = plume_frame(scn, fld)  # None: the ground frame
         self.interval = float(scn.output.metrics_interval)
         self._truth: tuple[object, np.ndarray, dict] | None = None  # (frame, log10 field, level -> contour)
         self._keep = {float(h) * 3600.0 for h in scn.output.snapshot_hours}
@@ -62,9 +64,16 @@ class Timeline:
         a = np.asarray([r[:5] for r in rec.samples], dtype=float)
         return {"t": a[:, 0], "x": a[:, 2], "y": a[:, 3], "z": np.log10(a[:, 4])}
 
+    def in_frame(self, s: dict[str, np.ndarray], t_s: float) -> dict[str, np.ndarray]:
+        """The samples as the map sees them at ``t_s``: re-projected in the plume frame
+        (:func:`~nbtrack.sim.frame.samples_in_frame`), as taken in the ground frame."""
+        return samples_in_frame(self.frame, self.scenario, self.field, s, t_s)
+
     def reconstruction(self, s: dict[str, np.ndarray], t_s: float, grid: Grid) -> np.ndarray:
-        """The team's map at ``t_s`` as a field (log10 kg/m^3), :func:`nbtrack.metrics.reconstruct_at`."""
+        """The team's map at ``t_s`` as a field (log10 kg/m^3), :func:`nbtrack.metrics.reconstruct_at`
+        of the samples :meth:`in_frame`."""
         sp = self.scenario.sampling
+        s = self.in_frame(s, t_s)
         return metrics.reconstruct_at(t_s, s["t"], s["x"], s["y"], s["z"], grid, sp.floor_log10,
                                       sp.noise_variance, sp.process_noise)
 
@@ -79,7 +88,8 @@ class Timeline:
         if float(t_s) in self._keep:
             self.kept[float(t_s)] = estimate_log10
         used = metrics.alive_samples(t_s, s["t"], sp.noise_variance, sp.process_noise)
-        xy = np.column_stack([s["x"][used], s["y"][used]])
+        seen = self.in_frame(s, t_s)  # where the map places them (coverage, the lag)
+        xy = np.column_stack([seen["x"][used], seen["y"][used]])
         age = t_s - s["t"][used]
         truth, lines = self._truth_at(t_s)
         window = scn.output.coverage_window

@@ -27,6 +27,7 @@ import numpy as np
 from .. import plant
 from ..config import Sampling
 from ..mapping import ProbabilisticMap
+from ..plume.dynamic import wind_of
 from ..sampling import PointEvent, PointStatus, Proposal, Sampler, SamplingPoints, measure
 
 
@@ -88,7 +89,11 @@ class Vehicle:
             return event, None
         p, s = event.point, self.sampling
         z = measure(fld, p.x, p.y, s.noise_variance, s.floor, self.noise_rng)
-        self.map.record(t, p.x, p.y, z)
+        wind = None
+        if self.map.frame is not None:  # a map in the plume frame: the wind measured on board with the sample
+            d, u = wind_of(fld, t)
+            wind = (float(d), float(u))
+        self.map.record(t, p.x, p.y, z, wind)
         return event, z
 
     def plan(self, t: float) -> None:

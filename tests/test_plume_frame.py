@@ -1,0 +1,181 @@
+"""A map in the plume's frame (issue 16): samples re-projected about the source by the change of the
+measured wind since they were taken; a steady wind is the ground frame; merging stays a union."""
+
+import math
+
+import numpy as np
+import pytest
+
+from nbtrack import scenario, sim
+from nbtrack.config import Sampling
+from nbtrack.errors import InputError
+from nbtrack.grid import Grid
+from nbtrack.mapping import Window
+from nbtrack.mapping.frame import DIRECTION_STEP_DEG, PlumeFrame
+from nbtrack.mapping.gradient import LocalLinearEstimator
+from nbtrack.plume import FramedField, ListFrames, PuffField
+from nbtrack.sampling import new_map
+from nbtrack.sim.frame import plume_frame, samples_in_frame
+from nbtrack.sim.timeline import Timeline
+
+GRID = Grid(0.0, 0.0, 10.0, 100, 100)
+SOURCE = (200.0, 300.0)
+FRAME = PlumeFrame(SOURCE)
+
+
+def test_a_sample_taken_at_phi_is_rotated_about_the_source_by_the_wind_change():
+    # 500 m downwind of the source in a wind from 270 deg (axis +x); the wind veers 30 deg to 300:
+    # the axis turns clockwise by 30 deg, to -30 deg from +x
+    x, y, z = FRAME.project([SOURCE[0] + 500.0], [SOURCE[1]], [-6.0], [270.0], [3.0], FRAME.reference(300.0, 3.0))
+    assert x[0] == pytest.approx(SOURCE[0] + 500.0 * math.cos(math.radians(-30.0)))
+    assert y[0] == pytest.approx(SOURCE[1] + 500.0 * math.sin(math.radians(-30.0)))
+    assert z[0] == -6.0  # same speed: no dilution
+    # distances to the source are kept, for any change; backing the wind by dphi undoes veering by it
+    rng = np.random.default_rng(3)
+    px, py = rng.uniform(0, 1000, 20), rng.uniform(0, 1000, 20)
+    dphi = rng.uniform(-40, 40, 20)
+    dphi[0] = 17.5  # on the lattice: the rotation is exact
+    qx, qy, _ = FRAME.project(px, py, np.full(20, -7.0), 250.0, 3.0, FRAME.reference(250.0 + dphi[0], 3.0))
+    rx, ry, _ = FRAME.project(qx, qy, np.full(20, -7.0), 250.0 + dphi[0], 3.0, FRAME.reference(250.0, 3.0))
+    np.testing.assert_allclose(np.hypot(qx - SOURCE[0], qy - SOURCE[1]), np.hypot(px - SOURCE[0], py - SOURCE[1]))
+    np.testing.assert_allclose(rx, px)
+    np.testing.assert_allclose(ry, py)
+
+
+def test_dilution_shifts_the_log_value_by_the_speed_ratio_and_keeps_the_floor():
+    _, _, z = FRAME.project([300.0, 300.0], [300.0, 300.0], [-6.0, -12.0], [270.0, 270.0], [3.0, 3.0],
+                           FRAME.reference(270.0, 5.0), floor_log10=-12.0)
+    assert z[0] == pytest.approx(-6.0 + math.log10(3.0 / 5.0), abs=1e-3)  # within the speed lattice
+    assert z[1] == -12.0
+    _, _, z = PlumeFrame(SOURCE, dilution=False).project([300.0], [300.0], [-6.0], [270.0], [3.0], FRAME.reference(270.0, 5.0))
+    assert z[0] == -6.0
+
+
+def test_winds_are_compared_on_a_lattice():
+    assert FRAME.reference(245.0, 3.0) == FRAME.reference(245.0 + 0.4 * DIRECTION_STEP_DEG, 3.0 * 1.0002)
+    assert FRAME.reference(245.0 + DIRECTION_STEP_DEG, 3.0)[0] == FRAME.reference(245.0, 3.0)[0] + 1
+    # a wind off the lattice seen in itself does not move (the steady wind is the ground frame)
+    x, y, z = FRAME.project([700.0], [800.0], [-6.0], [245.013], [3.1234], FRAME.reference(245.013, 3.1234))
+    assert (x[0], y[0], z[0]) == (700.0, 800.0, -6.0)
+
+
+def _samples(rng, n, winds):
+    """``n`` samples (t, x, y, z) with winds drawn from ``winds`` (direction, speed)."""
+    out = []
+    for k in range(n):
+        d, s = winds[k % len(winds)]
+        out.append((float(k), float(rng.uniform(100, 900)), float(rng.uniform(100, 900)), float(rng.uniform(-9, -5)),
+                    (d, s)))
+    return out
+
+
+def test_a_steady_wind_gives_the_ground_frame_exactly():
+    rng = np.random.default_rng(0)
+    ground = new_map(Sampling(process_noise=1e-5), GRID, 0)
+    plume = new_map(Sampling(process_noise=1e-5), GRID, 0, FRAME)
+    for t, x, y, z, wind in _samples(rng, 60, [(245.0, 3.0)]):
+        ground.record(t, x, y, z)
+        plume.record(t, x, y, z, wind)
+    win = Window(10, 60, 10, 60)
+    for est in (None, LocalLinearEstimator(10.0)):
+        a, b = ground.stats(win, est), plume.stats(win, est)
+        np.testing.assert_array_equal(a.mean, b.mean)
+        np.testing.assert_array_equal(a.var, b.var)
+
+
+def test_a_plume_frame_map_sees_old_samples_turned_with_the_wind():
+    m = new_map(Sampling(), GRID, 0, FRAME)
+    m.record(0.0, SOURCE[0] + 400.0, SOURCE[1], -6.0, (270.0, 3.0))  # on the old axis (+x)
+    m.record(10.0, 900.0, 900.0, -9.0, (180.0, 3.0))  # now the wind is from the south: axis +y
+    turned = m.samples_in(Window.around(GRID, SOURCE[0], SOURCE[1] + 400.0, 20.0))
+    assert len(turned) == 1 and turned.z[0] == -6.0
+    assert turned.x[0] == pytest.approx(SOURCE[0], abs=1e-9) and turned.y[0] == pytest.approx(SOURCE[1] + 400.0)
+    assert len(m.samples_in(Window.around(GRID, SOURCE[0] + 400.0, SOURCE[1], 20.0))) == 0
+    assert m.column("x")[0] == SOURCE[0] + 400.0  # the record itself is where it was taken
+
+
+def test_merging_maps_in_the_plume_frame_is_commutative_and_idempotent():
+    rng = np.random.default_rng(1)
+    winds = [(215.0 + 3.0 * k, 3.0 + 0.1 * k) for k in range(10)]
+    a, b = new_map(Sampling(process_noise=1e-5), GRID, 0, FRAME), new_map(Sampling(process_noise=1e-5), GRID, 1, FRAME)
+    for k, (t, x, y, z, wind) in enumerate(_samples(rng, 80, winds)):
+        (a if k % 3 else b).record(t, x, y, z, wind)
+    ab, ba = a.copy(), b.copy()
+    win = Window(0, 100, 0, 100)
+    ab.stats(win)  # a projection made before the merge must not change what the merged map says
+    ab.merge(b)
+    ba.merge(a)
+    ba.merge(a)  # idempotent
+    assert ab.ids == ba.ids
+    for est in (None, LocalLinearEstimator(10.0)):
+        sa, sb = ab.stats(win, est), ba.stats(win, est)
+        np.testing.assert_array_equal(sa.mean, sb.mean)
+        np.testing.assert_array_equal(sa.var, sb.var)
+
+
+def test_a_plume_frame_map_refuses_samples_without_a_wind():
+    m = new_map(Sampling(), GRID, 0, FRAME)
+    with pytest.raises(InputError, match="sample.wind"):
+        m.record(0.0, 100.0, 100.0, -7.0)
+
+
+SMALL = """
+name = "frame"
+duration = 60.0
+seed = 2
+plume = "puff"
+vehicles = [{start = [1300.0, 1200.0], level = 1e-6}]
+[sampling]
+map_frame = "plume"
+process_noise = 1e-5
+[control]
+time_limit = 30.0
+[output]
+progress = false
+[puff]
+source_x = 500.0
+source_y = 500.0
+extent = [0.0, 3000.0, 0.0, 3000.0]
+wind = [{t = 0.0, direction = 225.0, speed = 3.0}, {t = 600.0, direction = 250.0, speed = 4.0}]
+"""
+
+
+def test_bad_plume_frame_configurations_name_the_field():
+    scn = scenario.from_toml(SMALL)
+    with pytest.raises(InputError, match="sampling.map_frame"):  # the steady default plume: no wind schedule
+        sim.run(scn.replace(plume="default", puff=None), steps=1)
+    series = FramedField(GRID, [0.0, 600.0], ListFrames([np.zeros(GRID.shape)] * 2))  # frames, as a NetCDF file
+    with pytest.raises(InputError, match="sampling.map_frame"):
+        plume_frame(scn, series)
+    frame = plume_frame(scn, PuffField(scn.puff))
+    assert frame.source == (500.0, 500.0)  # the field's source unless stated
+    assert plume_frame(scn.replace(sampling={**scn.sampling.model_dump(), "frame_source": [10.0, 20.0]}),
+                       PuffField(scn.puff)).source == (10.0, 20.0)
+
+    class Windy:  # a field with a wind but no source
+        is_dynamic = True
+
+        def wind(self, t):
+            return np.full(np.shape(t), 245.0), np.full(np.shape(t), 3.0), np.zeros(np.shape(t), int)
+    with pytest.raises(InputError, match="sampling.frame_source"):
+        plume_frame(scn, Windy())
+    with pytest.raises(Exception, match="map_frame"):
+        scenario.from_toml(SMALL.replace('map_frame = "plume"', 'map_frame = "air"'))
+
+
+def test_the_mission_maps_and_the_map_at_t_use_the_same_projection():
+    scn = scenario.from_toml(SMALL)
+    fld = PuffField(scn.puff)
+    mission = sim.loop.Mission(scn, fld)
+    for _ in range(40):
+        mission.step()
+    m = mission.vehicles[0].map
+    p = m.projected()
+    tl = mission.timeline
+    s = tl.samples(mission.record)
+    seen = tl.in_frame(s, m.now)  # the map at t of the metrics and figures, at the map's "now"
+    order = np.argsort(m.column("t"), kind="stable")  # one vehicle: insertion order is time order
+    np.testing.assert_allclose(seen["x"], p.x[order], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(seen["y"], p.y[order], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(seen["z"], p.z[order], rtol=0, atol=1e-12)
+    assert not np.allclose(seen["x"], s["x"])  # the wind turned over the 40 s: the samples moved
