@@ -79,7 +79,8 @@ class PlumeFrame:
         c, s = np.cos(a), np.sin(a)
         sx, sy = self.source
         dx, dy = x - sx, y - sy
-        px, py = sx + c * dx - s * dy, sy + s * dx + c * dy
+        turned = a != 0.0  # the same wind (on the lattice): exactly where taken
+        px, py = np.where(turned, sx + c * dx - s * dy, x), np.where(turned, sy + s * dx + c * dy, y)
         if not self.dilution:
             return px, py, z.copy()
         k_speed = np.rint(np.log10(np.asarray(wind_speed, dtype=float)) / SPEED_STEP_DECADES)
