@@ -5,8 +5,10 @@ import json
 import math
 
 import numpy as np
+import pytest
 
 from nbtrack import metrics, scenario, sim
+from nbtrack.errors import InputError
 from nbtrack.grid import Grid
 from nbtrack.plume import Field
 from nbtrack.sim.recorder import Recorder
@@ -129,3 +131,22 @@ def test_a_level_absent_at_the_end_is_reported_absent_in_metrics_json():
     present, absent = res.levels
     assert present["region"] == "present" and 0 <= present["f1"] <= 1
     assert absent["region"] == "absent" and math.isnan(absent["f1"]) and math.isnan(absent["contour_mean_m"])
+
+
+def test_each_level_forgets_at_its_own_q_in_the_maps_and_in_the_map_at_t():
+    data = {"vehicles": [{"start": [50.0, 50.0], "level": 1e-7}, {"start": [150.0, 50.0], "level": 1e-6}],
+            "output": {"progress": False, "metrics_interval": 500.0},
+            "sampling": {"process_noise": 1e-5, "level_process_noise": [1e-4, 0.0]}}
+    scn = scenario.from_dict(data)
+    assert (scn.process_noise_of(1e-7), scn.process_noise_of(1e-6), scn.process_noise_of(None)) == (1e-4, 0.0, 1e-5)
+    fld = TwoFrames()
+    assert [v.map.process_noise for v in sim.loop.build_vehicles(scn, fld.frames[0])] == [1e-4, 0.0]
+    rec = Recorder(2, 10)
+    xs, ys = np.meshgrid(np.arange(5.0, 1000.0, 40.0), np.arange(5.0, 600.0, 40.0))
+    c = fld.frames[0].at(xs.ravel(), ys.ravel())
+    rec.record_samples((0.0, 0, x, y, max(v, 1e-12), v, 1e-6) for x, y, v in zip(xs.ravel(), ys.ravel(), c))
+    tl = Timeline(scn, fld)
+    rows = {r["level_kg_m3"]: r for r in tl.rows(rec, 1000.0)}  # memory at q = 1e-4: 624 s
+    assert rows[1e-6]["est_area_m2"] > 0 and rows[1e-7]["est_area_m2"] == 0  # q = 0 keeps, 1e-4 forgot
+    with pytest.raises(InputError, match="sampling.level_process_noise"):
+        scenario.from_dict({**data, "sampling": {"level_process_noise": [0.0]}})

@@ -67,6 +67,9 @@ class Sampling(Section):
     process_noise: float = Field(default=0.0, ge=0, description="q, random-walk process noise of each cell's "
                                  "log10 concentration, (log10 units)^2/s: a sample of age a counts with variance "
                                  "sigma^2 + q a (0: the paper's static map; docs/dynamic.md)")
+    level_process_noise: tuple[float, ...] | None = Field(
+        default=None, description="q per level, in the order of the scenario's levels (ascending, kg/m^3): each "
+        "vehicle's map and each level's map at t forget at their level's q (None: process_noise for all)")
     map_frame: Literal["ground", "plume"] = Field(
         default="ground", description="ground: samples stay where they were taken (the paper); plume: the maps "
         "re-project every sample about the source by the change of the measured wind since it was taken "
@@ -82,6 +85,9 @@ class Sampling(Section):
         if self.dwell >= self.lifetime:
             raise InputError("sampling.dwell", self.dwell,
                              f"< sampling.lifetime = {self.lifetime} s (a point must be processable before it expires)")
+        if self.level_process_noise is not None and not all(math.isfinite(q) and q >= 0 for q in self.level_process_noise):
+            raise InputError("sampling.level_process_noise", list(self.level_process_noise),
+                             "finite variance rates >= 0 (log10 units)^2/s, one per level")
         if self.weighting == "gaussian" and not 0 < self.correlation < 1:
             raise InputError("sampling.correlation", self.correlation, "0 < r_I < 1 for the gaussian weighting")
         return self

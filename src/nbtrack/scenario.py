@@ -90,6 +90,10 @@ class Scenario(Section):
             raise InputError("sampling.strategy", self.sampling.strategy, str(exc)) from None
         self._check_vehicles()
         self._check_faults()
+        q = self.sampling.level_process_noise
+        if q is not None and len(q) != len(self.levels):
+            raise InputError("sampling.level_process_noise", list(q), f"one q per level ({len(self.levels)}: "
+                             f"{', '.join(f'{lv:g}' for lv in self.levels)} kg/m^3, ascending)")
         family_seed(self.plume)  # "family:SEED" names a seed, or InputError
         return self
 
@@ -127,6 +131,14 @@ class Scenario(Section):
     def levels(self) -> tuple[float, ...]:
         """The distinct assigned levels, ascending, kg/m^3."""
         return tuple(sorted({v.level for v in self.vehicles}))
+
+    def process_noise_of(self, level: float | None) -> float:
+        """q of ``level`` kg/m^3: its entry of ``sampling.level_process_noise``, else (and for
+        ``None`` or a level no vehicle was assigned) ``sampling.process_noise``."""
+        q = self.sampling.level_process_noise
+        if q is None or level is None or float(level) not in self.levels:
+            return self.sampling.process_noise
+        return float(q[self.levels.index(float(level))])
 
     @property
     def steps(self) -> int:

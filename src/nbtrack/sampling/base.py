@@ -79,12 +79,14 @@ def impact_estimator(sampling: Sampling, dx: float) -> ImpactAreaEstimator:
     return ImpactAreaEstimator(kernel)
 
 
-def new_map(sampling: Sampling, grid: Grid, vehicle: int = 0, frame: PlumeFrame | None = None) -> ProbabilisticMap:
+def new_map(sampling: Sampling, grid: Grid, vehicle: int = 0, frame: PlumeFrame | None = None,
+            process_noise: float | None = None) -> ProbabilisticMap:
     """An empty map for ``vehicle`` on ``grid`` with ``sampling``'s noise, floor and estimator, in the
-    plume ``frame`` if given (``sampling.map_frame = "plume"``; the caller knows the source)."""
+    plume ``frame`` if given (``sampling.map_frame = "plume"``; the caller knows the source), forgetting
+    at ``process_noise`` (default ``sampling.process_noise``; the vehicle's level's q)."""
+    q = sampling.process_noise if process_noise is None else process_noise
     return ProbabilisticMap(grid, vehicle, sigma2=sampling.noise_variance, floor=sampling.floor,
-                            estimator=impact_estimator(sampling, grid.dx), process_noise=sampling.process_noise,
-                            frame=frame)
+                            estimator=impact_estimator(sampling, grid.dx), process_noise=q, frame=frame)
 
 
 # --- the team ---------------------------------------------------------------------------------

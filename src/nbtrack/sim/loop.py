@@ -150,7 +150,7 @@ def build_vehicles(scn: Scenario, fld: Field) -> list[Vehicle]:
     frame = plume_frame(scn, fld)
     return [Vehicle(i, v.start, v.level,
                     bind_team(make_sampler(v.strategy or scn.sampling.strategy, scn.sampling), team_context(scn, fld, i)),
-                    new_map(scn.sampling, fld.grid, i, frame), scn.sampling, rngs[i])
+                    new_map(scn.sampling, fld.grid, i, frame, scn.process_noise_of(v.level)), scn.sampling, rngs[i])
             for i, v in enumerate(scn.vehicles)]
 
 

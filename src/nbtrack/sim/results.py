@@ -73,7 +73,9 @@ def evaluate(rec: Recorder, fld: Field, scn: Scenario, wall_s: float,
     levels = []
     for lv in scn.levels:
         mine = np.isclose(level_col, lv, rtol=1e-9)
-        scores = metrics.level_scores(final, truth, fld.grid, lv, xy, true_at[mine]).as_dict()
+        own = final if scn.process_noise_of(lv) == scn.sampling.process_noise \
+            else tl.reconstruction(tl.samples(rec), t_end, fld.grid, lv)  # the level's own q
+        scores = metrics.level_scores(own, truth, fld.grid, lv, xy, true_at[mine]).as_dict()
         present = bool(np.any(truth >= np.log10(lv)))
         if not present:  # no true region at the end: reported as absent, not as F1 of a missing contour
             scores.update({k: float("nan") for k in ("f1", "iou", "contour_mean_m", "contour_p95_m",

@@ -69,13 +69,13 @@ class Timeline:
         (:func:`~nbtrack.sim.frame.samples_in_frame`), as taken in the ground frame."""
         return samples_in_frame(self.frame, self.scenario, self.field, s, t_s)
 
-    def reconstruction(self, s: dict[str, np.ndarray], t_s: float, grid: Grid) -> np.ndarray:
+    def reconstruction(self, s: dict[str, np.ndarray], t_s: float, grid: Grid, level: float | None = None) -> np.ndarray:
         """The team's map at ``t_s`` as a field (log10 kg/m^3), :func:`nbtrack.metrics.reconstruct_at`
-        of the samples :meth:`in_frame`."""
+        of the samples :meth:`in_frame`, forgetting at ``level``'s q (default: ``sampling.process_noise``)."""
         sp = self.scenario.sampling
         s = self.in_frame(s, t_s)
         return metrics.reconstruct_at(t_s, s["t"], s["x"], s["y"], s["z"], grid, sp.floor_log10,
-                                      sp.noise_variance, sp.process_noise)
+                                      sp.noise_variance, self.scenario.process_noise_of(level))
 
     def rows(self, rec: Recorder, t_s: float, estimate_log10: np.ndarray | None = None) -> list[dict]:
         """One row per level at mission time ``t_s`` (``estimate_log10``: the reconstruction at
@@ -87,14 +87,20 @@ class Timeline:
             estimate_log10 = self.reconstruction(s, t_s, grid)
         if float(t_s) in self._keep:
             self.kept[float(t_s)] = estimate_log10
-        used = metrics.alive_samples(t_s, s["t"], sp.noise_variance, sp.process_noise)
+        maps = {sp.process_noise: estimate_log10}  # one reconstruction per q (per-level q: one per level)
         seen = self.in_frame(s, t_s)  # where the map places them (coverage, the lag)
-        xy = np.column_stack([seen["x"][used], seen["y"][used]])
-        age = t_s - s["t"][used]
         truth, lines = self._truth_at(t_s)
         window = scn.output.coverage_window
-        return [{"time_s": float(t_s), **metrics.scores_at(estimate_log10, truth, grid, lv, xy, age, window,
-                                                           lines.get(lv))} for lv in scn.levels]
+        out = []
+        for lv in scn.levels:
+            q = scn.process_noise_of(lv)
+            if q not in maps:
+                maps[q] = self.reconstruction(s, t_s, grid, lv)
+            used = metrics.alive_samples(t_s, s["t"], sp.noise_variance, q)
+            xy = np.column_stack([seen["x"][used], seen["y"][used]])
+            out.append({"time_s": float(t_s), **metrics.scores_at(maps[q], truth, grid, lv, xy, t_s - s["t"][used],
+                                                                  window, lines.get(lv))})
+        return out
 
     def _truth_at(self, t_s: float) -> tuple[np.ndarray, dict]:
         """The true log10 field at ``t_s`` and its contour per level (kept for the last frame)."""
