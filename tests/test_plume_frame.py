@@ -179,3 +179,12 @@ def test_the_mission_maps_and_the_map_at_t_use_the_same_projection():
     np.testing.assert_allclose(seen["y"], p.y[order], rtol=0, atol=1e-9)
     np.testing.assert_allclose(seen["z"], p.z[order], rtol=0, atol=1e-12)
     assert not np.allclose(seen["x"], s["x"])  # the wind turned over the 40 s: the samples moved
+
+
+def test_a_plume_frame_mission_resumes_byte_identically(tmp_path):
+    scn = scenario.from_toml(SMALL).replace(duration=50.0, output={"progress": False, "checkpoint_minutes": 0.5})
+    sim.run(scn, out=tmp_path / "straight")
+    sim.run(scn, out=tmp_path / "split", steps=40)
+    sim.resume(tmp_path / "split")
+    for name in ("samples.csv", "trajectories.csv", "metrics_over_time.csv"):
+        assert (tmp_path / "straight" / name).read_bytes() == (tmp_path / "split" / name).read_bytes(), name
