@@ -44,7 +44,7 @@ def main() -> None:
     df["sampling.process_noise"] = df["sampling.process_noise"].astype(float)
     # q per level where the run had one (sampling.level_process_noise), as "q1/q2/q3"
     per_level = [scenario.load(Path(f) / "config.toml").sampling.level_process_noise for f in df["folder"]]
-    df["q"] = [("/".join(f"{v:g}" for v in lq) if lq is not None else f"{q:g}")
+    df["q"] = [("/".join(f"{v:g}" for v in lq) if lq else f"{q:g}")
                for lq, q in zip(per_level, df["sampling.process_noise"])]
     tags = sorted({c[len("f1_time_mean_"):] for c in df.columns if c.startswith("f1_time_mean_")}, key=float)
     print("| scenario | strategy | frame | q | level | seeds | F1 time-mean (min seed) | contour mean m (max seed) "

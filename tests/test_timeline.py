@@ -148,5 +148,6 @@ def test_each_level_forgets_at_its_own_q_in_the_maps_and_in_the_map_at_t():
     tl = Timeline(scn, fld)
     rows = {r["level_kg_m3"]: r for r in tl.rows(rec, 1000.0)}  # memory at q = 1e-4: 624 s
     assert rows[1e-6]["est_area_m2"] > 0 and rows[1e-7]["est_area_m2"] == 0  # q = 0 keeps, 1e-4 forgot
+    assert scenario.from_dict({**data, "sampling": {"process_noise": 1e-5, "level_process_noise": []}}).process_noise_of(1e-7) == 1e-5
     with pytest.raises(InputError, match="sampling.level_process_noise"):
         scenario.from_dict({**data, "sampling": {"level_process_noise": [0.0]}})

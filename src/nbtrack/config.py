@@ -69,7 +69,7 @@ class Sampling(Section):
                                  "sigma^2 + q a (0: the paper's static map; docs/dynamic.md)")
     level_process_noise: tuple[float, ...] | None = Field(
         default=None, description="q per level, in the order of the scenario's levels (ascending, kg/m^3): each "
-        "vehicle's map and each level's map at t forget at their level's q (None: process_noise for all)")
+        "vehicle's map and each level's map at t forget at their level's q (None or []: process_noise for all)")
     map_frame: Literal["ground", "plume"] = Field(
         default="ground", description="ground: samples stay where they were taken (the paper); plume: the maps "
         "re-project every sample about the source by the change of the measured wind since it was taken "

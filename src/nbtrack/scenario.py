@@ -91,7 +91,7 @@ class Scenario(Section):
         self._check_vehicles()
         self._check_faults()
         q = self.sampling.level_process_noise
-        if q is not None and len(q) != len(self.levels):
+        if q and len(q) != len(self.levels):
             raise InputError("sampling.level_process_noise", list(q), f"one q per level ({len(self.levels)}: "
                              f"{', '.join(f'{lv:g}' for lv in self.levels)} kg/m^3, ascending)")
         family_seed(self.plume)  # "family:SEED" names a seed, or InputError
@@ -136,7 +136,7 @@ class Scenario(Section):
         """q of ``level`` kg/m^3: its entry of ``sampling.level_process_noise``, else (and for
         ``None`` or a level no vehicle was assigned) ``sampling.process_noise``."""
         q = self.sampling.level_process_noise
-        if q is None or level is None or float(level) not in self.levels:
+        if not q or level is None or float(level) not in self.levels:
             return self.sampling.process_noise
         return float(q[self.levels.index(float(level))])
 
