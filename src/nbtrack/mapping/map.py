@@ -143,10 +143,10 @@ class ProbabilisticMap:
 
     def sample_records(self) -> list[Sample]:
         """All samples as :class:`Sample` records, sorted by id."""
-        v = self.samples()
         r = self._rows[: self._n][np.argsort(self._rows["id"][: self._n], kind="stable")]
         return [Sample(int(i), int(ve), float(t), float(x), float(y), float(z), float(wd), float(ws))
-                for i, ve, t, x, y, z, wd, ws in zip(v.id, v.vehicle, v.t, v.x, v.y, v.z, r["wind_dir"], r["wind_speed"])]
+                for i, ve, t, x, y, z, wd, ws in zip(*(r[name] for name in ("id", "vehicle", "t", "x", "y", "z",
+                                                                           "wind_dir", "wind_speed")))]
 
     # --- adding ------------------------------------------------------------------------------
     def record(self, t: float, x: float, y: float, z: float, wind: tuple[float, float] | None = None) -> int:
