@@ -44,7 +44,7 @@ from nbtrack.levels import ON_LEVEL_DECADES
 from nbtrack.plume import family
 from nbtrack.plume.family import CLASSES, LEVELS
 from nbtrack.sampling import make_sampler
-from nbtrack.sampling.track import CLIMB_APPROACH_M, Climb, make_track
+from nbtrack.sampling.track import CLIMB_APPROACH_M, CLIMB_STEP_BANDS, Climb, make_track
 from nbtrack.sim.harness import HarnessConfig, fly
 
 TUNING = range(0, 50)
@@ -79,12 +79,13 @@ def check_protocol(seeds: list[int], final: bool) -> None:
 
 def make(sampler: str, params, climb: dict | None):
     """The sampler ``sampler``, or with ``climb`` settings ``track-climb`` with that :class:`Climb`
-    (an ablation; the key ``approach_m`` sets make_track's instead, inf: off)."""
+    (an ablation; the keys ``approach_m`` and ``step_bands`` set make_track's instead, inf: off)."""
     if climb is None:
         return make_sampler(sampler, params)
     climb = dict(climb)
     approach_m = climb.pop("approach_m", CLIMB_APPROACH_M)
-    return make_track(params, name=sampler, climb=Climb(**climb), approach_m=approach_m)
+    step_bands = climb.pop("step_bands", CLIMB_STEP_BANDS)
+    return make_track(params, name=sampler, climb=Climb(**climb), approach_m=approach_m, step_bands=step_bands)
 
 
 def fly_plume(seed: int, sampler: str, hours: float, long_hours: float, levels, climb=None) -> list[dict]:
@@ -229,7 +230,7 @@ def main() -> None:
     ap.add_argument("--coverage-hours", type=float, default=0.0, help="also the coverage after this long (6.5)")
     ap.add_argument("--coverage-seeds", help="fly --coverage-hours only on these seeds (default: all)")
     ap.add_argument("--climb", help="fly track-climb with Climb(KEY=VALUE,...) instead of --sampler (ablations; approach_m=inf: "
-                    "without make_track's approach_m), "
+                    "without make_track's approach_m; step_bands=inf: without its step limit), "
                     "e.g. momentum=0, step_m=240, first_here=0 or revisit_m=0")
     ap.add_argument("--levels", default=",".join(f"{lv:g}" for lv in LEVELS))
     ap.add_argument("--workers", type=int, default=2)

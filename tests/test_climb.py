@@ -195,3 +195,30 @@ def test_on_a_plateau_short_of_the_level_track_climb_moves_on():
     assert math.hypot(near.x - POS[0], near.y - POS[1]) <= 30.0
     away = make_sampler("track-climb").select(m, POS, 1e-5, np.random.default_rng(0))
     assert min(math.hypot(away.x - x, away.y - y) for x, y in pts) >= 30.0
+
+
+def contour_map(slope: float, offset: float = 0.0):
+    """A straight contour along x = 1005 m (log10 c = -7 + offset + slope (x - 1005), slope in
+    decades per m), sampled on it from y = 805 m up to the vehicle at POS (coming from -y)."""
+    m = ProbabilisticMap(GRID, 0, sigma2=1e-4)
+    for t, y in enumerate(range(805, 1006, 20)):
+        for dx in (-10.0, 10.0, 0.0):  # the newest sample at POS
+            m.record(10.0 * t, 1005.0 + dx, float(y), -7.0 + offset + slope * dx)
+    return m
+
+
+@pytest.mark.parametrize("slope, offset, longest", [(0.03, 0.0, 20.0), (1e-3, 0.0, math.inf), (0.03, 0.4, math.inf)])
+def test_on_a_steep_contour_track_climb_steps_short(slope, offset, longest):
+    """Where the on-level band is narrow (+-0.25 decade at 0.03 decade/m: +-8 m) ``track`` takes its
+    step ~d_act ahead along the contour (a plane's extrapolation); ``track-climb`` stays within
+    max(20 m, 2 bands) of its own cell (``step_bands``). On a gentle slope (1e-3: bands of 250 m),
+    or where the own cell's estimate is off the level (0.4 decade), both step alike."""
+    m = contour_map(slope, offset)
+    far = make_sampler("track").select(m, POS, 1e-7, np.random.default_rng(0))
+    near = make_sampler("track-climb").select(m, POS, 1e-7, np.random.default_rng(0))
+    assert math.hypot(far.x - POS[0], far.y - POS[1]) >= 60.0 and far.y > POS[1]
+    step = math.hypot(near.x - POS[0], near.y - POS[1])
+    if math.isfinite(longest):
+        assert 0.0 < step <= longest and near.y > POS[1]
+    else:
+        assert (near.x, near.y) == (far.x, far.y)

@@ -150,6 +150,10 @@ CLIMB_REVISIT_M = 45.0
 CLIMB_BORDER_SHARE = 0.05
 #: ``track-climb``'s approach mode also where every cell's estimated crossing is farther than this, m (d_act).
 CLIMB_APPROACH_M = 90.0
+#: ``track-climb``'s longest tracking step, in on-level bands ``ON_LEVEL_DECADES / |g|`` of the own
+#: cell's slope (m), never under :data:`TRACK_MIN_STEP_M` (:meth:`CrossingScore.step_limit`).
+CLIMB_STEP_BANDS = 2.0
+TRACK_MIN_STEP_M = 20.0
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
 
@@ -185,6 +189,7 @@ class CrossingScore:
     approach_decades: float = math.inf
     cell_resolution: bool = False
     approach_m: float = math.inf
+    step_bands: float = math.inf
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
@@ -196,6 +201,33 @@ class CrossingScore:
             return score
         delta = crossing_distance(stats, level_log10, self.g_min)
         return np.log(self.uncertainty(stats)) - 0.5 * (delta / self.width_m) ** 2 - 0.5 * gap**2
+
+    def step_limit(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int], score: np.ndarray,
+                   newest: float | None) -> np.ndarray:
+        """``score`` (flat) with the cells farther from the own cell than ``max(TRACK_MIN_STEP_M,
+        step_bands * ON_LEVEL_DECADES / |g|)`` (m; ``|g|`` the own cell's fitted slope) at -inf,
+        where the vehicle's newest own sample ``newest`` (log10) is on the level (within
+        ``ON_LEVEL_DECADES``) and the window is tracked (not the approach mode).
+
+        A pick ahead on the contour is a plane's extrapolation from the samples behind; its error
+        across the contour grows with the step (the contour curves, the 35 m fit's slope is off)
+        while the on-level band (+-0.25 decade) is ``2 x 0.25 / |g|`` m wide. On the tuning seeds
+        (0-49, 10^-7, after first reach) picks on slopes of 3e-3 decade/m and more were off the
+        level 3 % of the time 10 m from the nearest earlier sample and 51 % 60-100 m from it; 82 %
+        of the off-level samples lay within 1 km of the source, where the plume is narrow and steep
+        (docs/tracking.md, "Issue 20, third round"). Where the newest sample is off the level (in
+        the cusp at the source, where the 35 m fits miss the cliff and still read "on the level")
+        the limit is not applied: there it held vehicles for hundreds of samples.
+        ``inf`` (``track``): no limit."""
+        if (not math.isfinite(self.step_bands) or getattr(stats, "grad_x", None) is None or newest is None
+                or abs(newest - level_log10) > ON_LEVEL_DECADES or self.approaching(stats, level_log10)):
+            return score
+        w = stats.window
+        oy, ox = own_cell[0] - w.iy0, own_cell[1] - w.ix0
+        slope = math.hypot(float(stats.grad_x[oy, ox]), float(stats.grad_y[oy, ox]))
+        reach = max(TRACK_MIN_STEP_M, self.step_bands * ON_LEVEL_DECADES / max(slope, 1e-12))
+        iy, ix = np.indices(w.shape)
+        return np.where((stats.dx * np.hypot(iy - oy, ix - ox) <= reach).ravel(), score, -np.inf)
 
     def value_scale(self, stats: CellStats):
         """gamma; with ``cell_resolution``, at least the change of the estimate across half a cell,
@@ -542,6 +574,8 @@ class TrackingSampler(TwoStageSampler):
         approach mode), away from every teammate."""
         searching = self.search and not np.any(stats.mean > stats_prior(stats, map) + PLUME_SEEN_DECADES)
         score = self._search_score(map, stats, own) if searching else super().stage1(map, stats, level_log10, own)
+        if not searching and isinstance(self.score, CrossingScore):
+            score = self.score.step_limit(stats, level_log10, own, score, newest_own(map))
         if self.spread is None or self.team is None or len(self.team.levels) != self.team.n_vehicles:
             return score
         approaching = getattr(self.score, "approaching", None)
@@ -564,6 +598,12 @@ class TrackingSampler(TwoStageSampler):
         dist = np.hypot(ys[:, None] - cy, xs[None, :] - cx)
         score = np.log(kalman_gain(stats.precision, map.sigma2)) - dist / self.params.action_range
         return score.ravel()
+
+
+def newest_own(map: ProbabilisticMap) -> float | None:
+    """The log10 value of the map owner's newest own sample, or None where it has none."""
+    own = np.flatnonzero(map.column("vehicle") == map.vehicle)
+    return float(map.column("z")[own[-1]]) if own.size else None
 
 
 def stats_prior(stats: CellStats, map: ProbabilisticMap) -> float:
@@ -594,14 +634,15 @@ def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = 
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
                approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True,
                climb: Climb | None = None, area_search: AreaSearch = AreaSearch(),
-               approach_m: float = math.inf) -> Sampler:
+               approach_m: float = math.inf, step_bands: float = math.inf) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
     (``inf``: never) or where every cell's crossing is estimated beyond ``approach_m`` m
-    (``inf``: never; :meth:`CrossingScore.approaching`), the climb of :class:`Climb` (``None``: not), the search's target from
+    (``inf``: never; :meth:`CrossingScore.approaching`), tracking steps no longer than ``step_bands``
+    on-level bands of the own cell's slope (``inf``: d_act; :meth:`CrossingScore.step_limit`), the climb of :class:`Climb` (``None``: not), the search's target from
     ``area_search`` (``AreaSearch(cover=False)``: the area's centre only, as before issue 20)."""
     score = CrossingScore(params.noise_variance, width_m, recency=recency, approach_decades=approach_decades,
-                          cell_resolution=cell_resolution, approach_m=approach_m)
+                          cell_resolution=cell_resolution, approach_m=approach_m, step_bands=step_bands)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
     return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb, area_search=area_search)
 
@@ -627,6 +668,7 @@ for _name, _factory in {
     "track": make_track,
     "track-nospread": lambda p: make_track(p, name="track-nospread", spread=None),
     "track-noapproach": lambda p: make_track(p, name="track-noapproach", approach_decades=math.inf),
-    "track-climb": lambda p: make_track(p, name="track-climb", climb=Climb(), approach_m=CLIMB_APPROACH_M),
+    "track-climb": lambda p: make_track(p, name="track-climb", climb=Climb(), approach_m=CLIMB_APPROACH_M,
+                                         step_bands=CLIMB_STEP_BANDS),
 }.items():
     register(_name, _factory)
