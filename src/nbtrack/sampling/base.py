@@ -153,6 +153,15 @@ def top_k_random_ties(score: np.ndarray, k: int, rng: np.random.Generator, tol: 
     return rng.permutation(chosen)
 
 
+def require_positive(section: str, obj, names) -> None:
+    """Raise :class:`InputError` naming ``section.name`` unless each attribute ``names`` of ``obj``
+    is a finite number > 0 (the validated fields of the samplers' parameter dataclasses)."""
+    for name in names:
+        v = getattr(obj, name)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise InputError(f"{section}.{name}", v, "a finite number > 0")
+
+
 def random_argmin(values: np.ndarray, rng: np.random.Generator, tol: float = TIE_TOL) -> int:
     """Index of the smallest value; a uniformly random one among those within ``tol`` (absolute) of it."""
     best = values.min()

@@ -28,14 +28,13 @@ of config and seed (and of its checkpoints).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError
 from ..mapping import ProbabilisticMap
-from .base import random_argmin
+from .base import random_argmin, require_positive
 
 #: Side of the search cells, m (~10 d_act: a 10 km area in 100 cells; the family's plumes are seen,
 #: 0.5 decade above the floor, over 9-38 km^2 of it).
@@ -64,10 +63,7 @@ class AreaSearch:
     cover: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("cell_m", "centre_m", "seen_decades"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InputError(f"search.{name}", v, "a finite number > 0")
+        require_positive("search", self, ("cell_m", "centre_m", "seen_decades"))
         if not (isinstance(self.team_share, (int, float)) and 0 < self.team_share <= 1):
             raise InputError("search.team_share", self.team_share, "a share of d_com in (0, 1]")
         if not isinstance(self.cover, bool):

@@ -86,7 +86,7 @@ from ..levels import ON_LEVEL_DECADES
 from ..mapping import CellStats, ProbabilisticMap, Window
 from ..mapping.estimate import cell_index
 from ..mapping.gradient import LocalLinearEstimator
-from .base import Sampler, TeamContext, random_argmin, register
+from .base import Sampler, TeamContext, random_argmin, register, require_positive
 from .search import AreaSearch
 from .two_stage import Proposal, TwoStageSampler, variance_score
 
@@ -295,10 +295,7 @@ class Spread:
     close_weight: float = DEFAULT_CLOSE_WEIGHT
 
     def __post_init__(self) -> None:
-        for name in ("radius_m", "weight", "max_age_s", "close_radius_m"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InputError(f"spread.{name}", v, "a finite number > 0")
+        require_positive("spread", self, ("radius_m", "weight", "max_age_s", "close_radius_m"))
         v = self.close_weight
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise InputError("spread.close_weight", v, "a finite number >= 0")
@@ -395,10 +392,7 @@ class Climb:
             raise InputError("climb.first_here", self.first_here, "true or false")
         if not (isinstance(self.memory, int) and self.memory >= 1):
             raise InputError("climb.memory", self.memory, "an integer number of samples >= 1")
-        for name in ("step_m", "length_m", "g_min", "reach_share", "approach_decades"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InputError(f"climb.{name}", v, "a finite number > 0")
+        require_positive("climb", self, ("step_m", "length_m", "g_min", "reach_share", "approach_decades"))
         if not (isinstance(self.zigzag_deg, (int, float)) and 0 <= self.zigzag_deg < 90):
             raise InputError("climb.zigzag_deg", self.zigzag_deg, "an angle in [0, 90) degrees")
 
