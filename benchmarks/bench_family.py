@@ -1,7 +1,7 @@
 """Issue 20: a level follower on the plume family -- one vehicle per level, from the faint tail.
 
     python benchmarks/bench_family.py --seeds 0-49                       # tuning seeds (the default)
-    python benchmarks/bench_family.py --seeds 1300-1399 --final --coverage-hours 6.5 --out DIR
+    python benchmarks/bench_family.py --seeds 1400-1499 --final --coverage-hours 6.5 --out DIR
 
 Each plume is ``nbtrack.plume.family(seed)``; each level is flown by one vehicle with the
 ``nbtrack ablate`` harness (:func:`nbtrack.sim.harness.fly`: the mission's vehicle step, a
@@ -15,13 +15,13 @@ of plumes where the level was reached, and the contour coverage (share of the tr
 The 2 h figures of a longer flight are its first 2 h (the flight does not know its length),
 so one flight per plume and level gives both. Per class of plume, the share meeting the goal.
 
-Protocol: seeds 0-49 are for tuning; the held-out seeds 1300-1399 are refused unless
+Protocol: seeds 0-49 are for tuning; the held-out seeds 1400-1499 are refused unless
 ``--final`` (evaluated once per change of the default, never looked at while tuning). Spent
 held-out seeds count as tuning cases now (allowed without ``--final``): 1000-1099, the first
 family's (whose start was fixed at (500, 500) m), and 1100-1199, this family's first held-out
 set (evaluated once, then looked at and used to design the area search; docs/tracking.md), and
-1200-1299, the second held-out set (evaluated once with the area search and the climb's plateau
-and revisit rules, then looked at).
+1200-1299 and 1300-1399, the second and third held-out sets (evaluated once each: with the area
+search and the climb's plateau and revisit rules, then with the climb's step limit; looked at).
 ``--workers`` processes (default 2) fly the plumes; results are ordered by seed, so a run is a
 function of its arguments. ``--out`` writes runs.csv, summary.json and the worst five plumes'
 tracks as pictures (worst = lowest on-level share of any level).
@@ -52,8 +52,8 @@ from nbtrack.sim.harness import HarnessConfig, fly
 TUNING = range(0, 50)
 #: Spent held-out seeds (evaluated once, then looked at): tuning cases now. 1000-1099 the first
 #: family's, 1100-1199 the current family's first held-out set.
-SPENT = range(1000, 1300)
-HELD_OUT = range(1300, 1400)
+SPENT = range(1000, 1400)
+HELD_OUT = range(1400, 1500)
 #: The goal per plume and level: whole-flight on-level share.
 GOAL = 0.90
 
@@ -68,7 +68,7 @@ def seed_list(text: str) -> list[int]:
 
 
 def check_protocol(seeds: list[int], final: bool) -> None:
-    """Tuning seeds (0-49, or the spent 1000-1299), or held-out seeds with ``final`` (InputError otherwise)."""
+    """Tuning seeds (0-49, or the spent 1000-1399), or held-out seeds with ``final`` (InputError otherwise)."""
     bad = [s for s in seeds if s not in TUNING and s not in SPENT and s not in HELD_OUT]
     if bad:
         raise InputError("--seeds", bad[:5], f"tuning seeds {TUNING.start}-{TUNING.stop - 1} (or "
@@ -226,7 +226,7 @@ def write_out(out: Path, rows: list[dict], table: list[dict], levels) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-49")
-    ap.add_argument("--final", action="store_true", help="allow the held-out seeds 1300-1399")
+    ap.add_argument("--final", action="store_true", help="allow the held-out seeds 1400-1499")
     ap.add_argument("--sampler", default="track")
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--coverage-hours", type=float, default=0.0, help="also the coverage after this long (6.5)")
