@@ -64,8 +64,10 @@ def evaluate(rec: Recorder, fld: Field, scn: Scenario, wall_s: float,
     t_end = rec.done * dt
     tl = timeline if timeline is not None else Timeline(scn, fld)
     truth = truth_at(scn, fld, t_end).log10(floor)
-    final = tl.reconstruction(tl.samples(rec), t_end, fld.grid)
-    over_time = list(rec.over_time) + (tl.rows(rec, t_end, final) if rec.done else [])
+    taken = tl.samples(rec)
+    final = tl.reconstruction(taken, t_end, fld.grid)
+    maps = tl.level_maps(taken, t_end, final)  # each level's map at the end, at its own q
+    over_time = list(rec.over_time) + (tl.rows(rec, t_end, final, maps) if rec.done else [])
     settled = metrics.settled_summary(over_time, scn.output.settle_hours * 3600)
     xy = np.column_stack([rec.sample_array("x_m"), rec.sample_array("y_m")]) if rec.samples else np.empty((0, 2))
     true_at = np.log10(np.maximum(rec.sample_array("true_kg_m3"), floor)) if rec.samples else np.empty(0)
@@ -73,9 +75,7 @@ def evaluate(rec: Recorder, fld: Field, scn: Scenario, wall_s: float,
     levels = []
     for lv in scn.levels:
         mine = np.isclose(level_col, lv, rtol=1e-9)
-        own = final if scn.process_noise_of(lv) == scn.sampling.process_noise \
-            else tl.reconstruction(tl.samples(rec), t_end, fld.grid, lv)  # the level's own q
-        scores = metrics.level_scores(own, truth, fld.grid, lv, xy, true_at[mine]).as_dict()
+        scores = metrics.level_scores(maps[lv], truth, fld.grid, lv, xy, true_at[mine]).as_dict()
         present = bool(np.any(truth >= np.log10(lv)))
         if not present:  # no true region at the end: reported as absent, not as F1 of a missing contour
             scores.update({k: float("nan") for k in ("f1", "iou", "contour_mean_m", "contour_p95_m",

@@ -77,9 +77,21 @@ class Timeline:
         return metrics.reconstruct_at(t_s, s["t"], s["x"], s["y"], s["z"], grid, sp.floor_log10,
                                       sp.noise_variance, self.scenario.process_noise_of(level))
 
-    def rows(self, rec: Recorder, t_s: float, estimate_log10: np.ndarray | None = None) -> list[dict]:
+    def level_maps(self, s: dict[str, np.ndarray], t_s: float, estimate_log10: np.ndarray) -> dict[float, np.ndarray]:
+        """The map at ``t_s`` of each level, forgetting at its q: ``estimate_log10`` (the map at
+        ``sampling.process_noise``) where the level's q is that, else one reconstruction per distinct q."""
+        scn = self.scenario
+        by_q = {scn.sampling.process_noise: estimate_log10}
+        for lv in scn.levels:
+            q = scn.process_noise_of(lv)
+            if q not in by_q:
+                by_q[q] = self.reconstruction(s, t_s, self.field.grid, lv)
+        return {lv: by_q[scn.process_noise_of(lv)] for lv in scn.levels}
+
+    def rows(self, rec: Recorder, t_s: float, estimate_log10: np.ndarray | None = None,
+             level_maps: dict[float, np.ndarray] | None = None) -> list[dict]:
         """One row per level at mission time ``t_s`` (``estimate_log10``: the reconstruction at
-        ``t_s`` if already made)."""
+        ``t_s`` if already made; ``level_maps``: :meth:`level_maps` if already made)."""
         scn, grid = self.scenario, self.field.grid
         sp = scn.sampling
         s = self.samples(rec)
@@ -87,18 +99,15 @@ class Timeline:
             estimate_log10 = self.reconstruction(s, t_s, grid)
         if float(t_s) in self._keep:
             self.kept[float(t_s)] = estimate_log10
-        maps = {sp.process_noise: estimate_log10}  # one reconstruction per q (per-level q: one per level)
+        maps = level_maps if level_maps is not None else self.level_maps(s, t_s, estimate_log10)
         seen = self.in_frame(s, t_s)  # where the map places them (coverage, the lag)
         truth, lines = self._truth_at(t_s)
         window = scn.output.coverage_window
         out = []
         for lv in scn.levels:
-            q = scn.process_noise_of(lv)
-            if q not in maps:
-                maps[q] = self.reconstruction(s, t_s, grid, lv)
-            used = metrics.alive_samples(t_s, s["t"], sp.noise_variance, q)
+            used = metrics.alive_samples(t_s, s["t"], sp.noise_variance, scn.process_noise_of(lv))
             xy = np.column_stack([seen["x"][used], seen["y"][used]])
-            out.append({"time_s": float(t_s), **metrics.scores_at(maps[q], truth, grid, lv, xy, t_s - s["t"][used],
+            out.append({"time_s": float(t_s), **metrics.scores_at(maps[lv], truth, grid, lv, xy, t_s - s["t"][used],
                                                                   window, lines.get(lv))})
         return out
 
