@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields
-from functools import lru_cache
+from functools import lru_cache, partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -40,7 +40,7 @@ from .backend import SolveResult, persistent_model, solve_once, write_mps
 from .cftoc import MILPArrays
 from .highs import HighsSolver
 from .params import MPCParams
-from .subsystem import Layout, Plan, SubsystemModel, build_subsystem_model, directions, pairs
+from .subsystem import KeepsLastPlan, Layout, Plan, SubsystemModel, build_subsystem_model, directions, pairs
 
 from .state import SolverState
 
@@ -48,6 +48,14 @@ if TYPE_CHECKING:
     from .formulation import Models
 
 _SAFETY = 1e-6  # m added to the reach bounds against round-off
+
+#: HiGHS options of the alone step's persistent one-vehicle LP (:meth:`FastFormulation._lp`):
+#: no presolve and no scaling. The LP is tiny (61 columns, 170 rows), well scaled, and
+#: hot-started from the last step's basis with a median 4 simplex iterations, so both are
+#: overhead (issue 19: the same plans on every recorded alone call and the same 6.5 h mission;
+#: docs/performance.md). The branch and bound's relaxed LPs keep HiGHS's defaults: without
+#: scaling 10 of 1,131 coupled steps of 0.5 h gave other inputs.
+ALONE_LP_OPTIONS: dict[str, object] = {"presolve": "off", "simplex_scale_strategy": 0}
 
 
 @lru_cache(maxsize=16)
@@ -226,7 +234,7 @@ def implied_plan(model: SubsystemModel, sol: np.ndarray) -> Plan:
     return Plan(plan.states, plan.inputs, plan.d, b_com, b_colg, b_colg.min(axis=2))
 
 
-class FastFormulation:
+class FastFormulation(KeepsLastPlan):
     """Exact fast step solver for one subsystem size (see the module docstring).
 
     ``decompose=False`` always solves the whole subsystem (its objective is then the
@@ -246,7 +254,6 @@ class FastFormulation:
         self._state = SolverState() if state is None else state
         self._one = models.model(1)
         self.n_binaries = 0
-        self.last_plan: Plan | None = None
         self.last_vehicles: tuple[int, ...] = ()
         self.last_path = ""
 
@@ -258,7 +265,7 @@ class FastFormulation:
         st, p = self._state, self.params.control
         if n == 1:
             if st.own_lp is None:
-                st.own_lp = HighsSolver(self._one.milp, p.time_limit, p.mip_rel_gap)
+                st.own_lp = HighsSolver(self._one.milp, p.time_limit, p.mip_rel_gap, options=ALONE_LP_OPTIONS)
             return st.own_lp
         if n not in st.relaxed:
             st.relaxed[n] = RelaxedLP(self._template(n), self.params)
@@ -331,11 +338,10 @@ class FastFormulation:
         """The own vehicle's LP in a persistent model (no coupling left)."""
         self.n_binaries, self.last_vehicles, self.last_path = 0, (own,), "alone"
         res = self._lp(1).solve(self._one.initial_state(st[None], tg[None]))
+        self._keep_plan(self._one.decode, res.x if res.has_solution else None)
         if not res.has_solution:
-            self.last_plan = None
             return res, None
-        self.last_plan = self._one.decode(res.x)
-        return res, self.last_plan.inputs[:, 0, :].copy()
+        return res, self._one.own_inputs(res.x, 0)
 
     def _solve_coupled(self, st, tg, own: int, pr: Pruning, vehicles: list[int],
                        t0: float) -> tuple[SolveResult, np.ndarray | None]:
@@ -366,11 +372,10 @@ class FastFormulation:
                 x, obj = kept_x, kept_obj
                 status = status if status == "time_limit" else "incumbent"
                 self.last_path += " (incumbent kept)"
+        self._keep_plan(partial(implied_plan, tpl.model), x)
         if x is None:
-            self.last_plan = None
             return SolveResult(status, False, float("nan"), None, 0.0, nodes=nodes), None
-        self.last_plan = implied_plan(tpl.model, x)
-        return SolveResult(status, True, obj, x, 0.0, nodes=nodes), self.last_plan.inputs[:, own, :].copy()
+        return SolveResult(status, True, obj, x, 0.0, nodes=nodes), tpl.model.own_inputs(x, own)
 
     def write(self, path: str, states, targets) -> SolveResult:
         """Solve the step without decomposition and write its reduced MILP to ``path``."""
@@ -393,7 +398,6 @@ class FastFormulation:
 
 
 _INT_TOL = 1e-6
-
 
 class RelaxedLP:
     """The one-sided template of one size as a persistent continuous HiGHS LP."""

@@ -5,7 +5,7 @@ they share and the solver state a vehicle keeps.
 persistent HiGHS model; per step only the initial-state bounds change.
 ``"fast"``: an exact reformulation with the same optimum (:mod:`nbtrack.control.fast`).
 Both return the solver's :class:`~nbtrack.control.backend.SolveResult` and the own
-vehicle's planned inputs (N, 2), and keep the last decoded :class:`Plan` for inspection.
+vehicle's planned inputs (N, 2), and keep the last :class:`Plan` for inspection (decoded when read).
 
 :class:`Models` holds what is built once per :class:`~nbtrack.control.mpc.DistributedMPC` and
 shared read-only by its controllers: the paper-form model of every subsystem size 1..n_max and,
@@ -28,7 +28,7 @@ from .highs import HighsSolver
 from .params import MPCParams
 from .result import SolveResult
 from .state import SolverState
-from .subsystem import Plan, SubsystemModel, build_subsystem_model, directions, pairs
+from .subsystem import KeepsLastPlan, Plan, SubsystemModel, build_subsystem_model, directions, pairs
 
 
 @dataclass(frozen=True)
@@ -98,7 +98,7 @@ class Formulation(Protocol):
         ...
 
 
-class PaperFormulation:
+class PaperFormulation(KeepsLastPlan):
     """The paper's MILP for one subsystem size in a persistent HiGHS model (kept in ``state``)."""
 
     def __init__(self, models: Models, n: int, state: SolverState | None = None):
@@ -111,7 +111,6 @@ class PaperFormulation:
             state.paper[n] = HighsSolver(self.model.milp, p.time_limit, p.mip_rel_gap, cold=True)
         self.solver = state.paper[n]
         self.n_binaries = self.model.milp.n_binaries
-        self.last_plan: Plan | None = None
 
     def solve(self, states, targets, own: int = 0) -> tuple[SolveResult, np.ndarray | None]:
         """Solve the step; returns the result and vehicle ``own``'s inputs (N, 2)."""
@@ -122,11 +121,10 @@ class PaperFormulation:
         res = self.solver.solve(self.model.initial_state(states, targets))
         if band.size:
             m.change_row_bounds(band, self.model.milp.row_lb[band], self.model.milp.row_ub[band])
+        self._keep_plan(self.model.decode, res.x if res.has_solution else None)
         if not res.has_solution:
-            self.last_plan = None
             return res, None
-        self.last_plan = self.model.decode(res.x)
-        return res, self.last_plan.inputs[:, own, :].copy()
+        return res, self.model.own_inputs(res.x, own)
 
     def _band_rows(self, states) -> np.ndarray:
         """Rows of eqs. 6 and 10 at k = 0 (x^0 is fixed there) whose pair projection lies strictly inside

@@ -11,6 +11,8 @@ Solves never raise: every outcome is a :class:`~nbtrack.control.backend.SolveRes
 from __future__ import annotations
 
 import time
+from types import MappingProxyType
+from typing import Mapping
 
 import highspy
 import numpy as np
@@ -39,12 +41,14 @@ STATUS = {
 _HighsClass = getattr(highspy, "_Highs", highspy.Highs)
 
 
-def new_highs(time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7):
-    """A silent, single-threaded HiGHS instance with the given limits (random seed 0)."""
+def new_highs(time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7, options: Mapping[str, object] = MappingProxyType({})):
+    """A silent, single-threaded HiGHS instance with the given limits (random seed 0) and any
+    further HiGHS ``options`` (name -> value)."""
     h = _HighsClass()
     for name, value in (("output_flag", False), ("threads", 1), ("time_limit", float(time_limit_s)),
-                        ("mip_rel_gap", float(mip_rel_gap)), ("random_seed", 0)):
-        h.setOptionValue(name, value)
+                        ("mip_rel_gap", float(mip_rel_gap)), ("random_seed", 0), *options.items()):
+        if h.setOptionValue(name, value) != highspy.HighsStatus.kOk:
+            raise ValueError(f"HiGHS does not accept the option {name} = {value!r}")
     return h
 
 
@@ -70,15 +74,18 @@ def _i32(a) -> np.ndarray:
 class HighsModel:
     """A persistent HiGHS model of one :class:`MILPArrays` (the backend's :class:`PersistentModel`).
 
-    ``col_lb``/``col_ub`` default to the arrays' own; ``relax`` passes the continuous relaxation.
+    ``col_lb``/``col_ub`` default to the arrays' own; ``relax`` passes the continuous relaxation;
+    ``options``: further HiGHS options (:func:`new_highs`).
     """
 
     def __init__(self, milp: MILPArrays, col_lb: np.ndarray | None = None, col_ub: np.ndarray | None = None,
-                 time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7, relax: bool = False):
-        self._h = new_highs(time_limit_s, mip_rel_gap)
+                 time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7, relax: bool = False,
+                 options: Mapping[str, object] = MappingProxyType({})):
+        self._h = new_highs(time_limit_s, mip_rel_gap, options)
         m = milp
         A = m.A.tocsc()
         integrality = np.zeros_like(m.integrality) if relax else m.integrality
+        self._mip = bool(np.any(integrality))
         self._h.passModel(int(m.n_cols), int(m.n_rows), int(A.nnz), 1, 1, float(m.offset), _f64(m.c),
                           _f64(m.col_lb if col_lb is None else col_lb),
                           _f64(m.col_ub if col_ub is None else col_ub),
@@ -91,6 +98,7 @@ class HighsModel:
         self = cls.__new__(cls)
         self._h = new_highs(time_limit_s, mip_rel_gap)
         self._h.readModel(str(path))
+        self._mip = True  # not known without reading the integrality back: read the MIP values
         return self
 
     def change_col_bounds(self, cols, lb, ub) -> None:
@@ -128,6 +136,8 @@ class HighsModel:
         feasible = self.info("primal_solution_status") == 2  # kSolutionStatusFeasible
         x = self.solution() if feasible else None
         obj = self.objective() if feasible else float("nan")
+        if not self._mip:  # an LP: no nodes, no MIP gap (two info reads fewer per alone solve)
+            return SolveResult(status, feasible, obj, x, time.perf_counter() - t0)
         nodes = max(int(self.info("mip_node_count")), 0)
         return SolveResult(status, feasible, obj, x, time.perf_counter() - t0, float(self.info("mip_gap")), nodes)
 
@@ -140,15 +150,16 @@ class HighsSolver:
 
     ``time_limit_s`` bounds each solve (s); ``mip_rel_gap`` is HiGHS's relative MIP gap.
     ``cold``: every solve starts as a fresh model would (no basis, no previous solution as a
-    start), so its result does not depend on the solves before it.
+    start), so its result does not depend on the solves before it. ``options``: further HiGHS
+    options (:func:`new_highs`).
     """
 
     def __init__(self, milp: MILPArrays, time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7,
-                 cold: bool = False):
+                 cold: bool = False, options: Mapping[str, object] = MappingProxyType({})):
         self.milp = milp
         self.time_limit_s = float(time_limit_s)
         self.cold = cold
-        self.model = HighsModel(milp, None, None, time_limit_s, mip_rel_gap)
+        self.model = HighsModel(milp, None, None, time_limit_s, mip_rel_gap, options=options)
         self._x0_idx = _i32(milp.x_cols[0])
 
     def set_x0(self, x0: np.ndarray) -> None:

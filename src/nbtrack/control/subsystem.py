@@ -244,6 +244,25 @@ class Plan:
     b_col: np.ndarray
 
 
+class KeepsLastPlan:
+    """``last_plan``, the :class:`Plan` of a formulation's last solve (None without a solution),
+    decoded only when read: the controller applies only the own vehicle's inputs
+    (:meth:`SubsystemModel.own_inputs`); the whole plan is for tests and diagnostics."""
+
+    _plan_source: tuple | None = None  # (decode, column vector) of the last solution
+    _plan: Plan | None = None
+
+    def _keep_plan(self, decode, sol: np.ndarray | None) -> None:
+        self._plan_source, self._plan = (None if sol is None else (decode, sol)), None
+
+    @property
+    def last_plan(self) -> Plan | None:
+        if self._plan is None and self._plan_source is not None:
+            decode, sol = self._plan_source
+            self._plan = decode(sol)
+        return self._plan
+
+
 @dataclass(frozen=True)
 class SubsystemModel:
     """The model of an n-vehicle subsystem (eqs. 2-13) and its MILP, built once per size
@@ -279,6 +298,11 @@ class SubsystemModel:
             "n_rows": self.milp.n_rows, "n_cols": self.milp.n_cols,
             "n_binaries": self.milp.n_binaries,
         }
+
+    def own_inputs(self, sol: np.ndarray, own: int) -> np.ndarray:
+        """Vehicle ``own``'s planned inputs (N, 2) in m/s^2 from a MILP column vector: the
+        :meth:`decode` plan's ``inputs[:, own, :]`` (a new array) without decoding the rest."""
+        return sol[self.milp.u_cols[:, 2 * own:2 * own + 2]]
 
     def decode(self, sol: np.ndarray) -> Plan:
         """Split a MILP column vector into a :class:`Plan`."""
