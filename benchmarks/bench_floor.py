@@ -10,7 +10,7 @@
 2. Replays the calls in order through a fresh :class:`DistributedMPC` with the mission's cold-start
    schedule (the controller as it is; each call's path, "alone" or coupled, is read from it).
 3. The floor: each "alone" call solved the cheapest exact way -- the vehicle's persistent
-   one-vehicle LP (the same model and HiGHS options as the controller's), only the initial-state bounds changed
+   one-vehicle LP (the same model as the controller's), only the initial-state bounds changed
    and HiGHS re-run from the previous basis, nothing read back; each coupled call costs what
    the controller's replay took (the coupled steps as today). Cold starts are left out of the
    floor (it is always hot).
@@ -42,7 +42,6 @@ import numpy as np
 from nbtrack import scenario, sim
 from nbtrack.control import mpc as mpc_mod
 from nbtrack.control.condensed import CondensedLP
-from nbtrack.control.fast import ALONE_LP_OPTIONS
 from nbtrack.control.highs import HighsModel, HighsSolver
 from nbtrack.plume import default_plume
 
@@ -118,8 +117,7 @@ def alone_levers(calls, alone: np.ndarray, params) -> dict[str, np.ndarray]:
         for (v, st, tg), is_alone in zip(calls, alone):
             if not is_alone:
                 continue
-            lp = lps.setdefault(v, HighsModel(milp, time_limit_s=NO_LIMIT, mip_rel_gap=p.mip_rel_gap,
-                                              options=ALONE_LP_OPTIONS))
+            lp = lps.setdefault(v, HighsModel(milp, time_limit_s=NO_LIMIT, mip_rel_gap=p.mip_rel_gap))
             x0 = np.concatenate([st[v], tg[v]])
             h = lp._h
             t0 = time.perf_counter()
@@ -160,9 +158,8 @@ def condensed_lever(calls, alone: np.ndarray, params) -> tuple[np.ndarray, np.nd
     return times["uncondensed"], times["condensed"], differ
 
 
-#: HiGHS option sets tried on the alone LP (``--levers``), against HiGHS's defaults: none may change a plan
-OPTION_LEVERS = {"the controller's": ALONE_LP_OPTIONS,
-                 "presolve off": {"presolve": "off"}, "no scaling": {"simplex_scale_strategy": 0},
+#: HiGHS option sets tried on the alone LP (``--levers``): none may change a plan
+OPTION_LEVERS = {"presolve off": {"presolve": "off"}, "no scaling": {"simplex_scale_strategy": 0},
                  "no cost perturbation": {"dual_simplex_cost_perturbation_multiplier": 0.0},
                  "devex pricing": {"simplex_dual_edge_weight_strategy": 1},
                  "Dantzig pricing": {"simplex_dual_edge_weight_strategy": 0},
@@ -278,8 +275,7 @@ def floor_of(calls, alone: np.ndarray, coupled_times: np.ndarray, params) -> np.
     for i, (v, st, tg) in enumerate(calls):
         if not alone[i]:
             continue
-        lp = lps.setdefault(v, HighsModel(milp, time_limit_s=NO_LIMIT, mip_rel_gap=p.mip_rel_gap,
-                                          options=ALONE_LP_OPTIONS))
+        lp = lps.setdefault(v, HighsModel(milp, time_limit_s=NO_LIMIT, mip_rel_gap=p.mip_rel_gap))
         x0 = np.concatenate([st[v], tg[v]])
         t0 = time.perf_counter()
         lp._h.changeColsBounds(len(x0c), x0c, x0, x0)

@@ -49,14 +49,6 @@ if TYPE_CHECKING:
 
 _SAFETY = 1e-6  # m added to the reach bounds against round-off
 
-#: HiGHS options of the alone step's persistent one-vehicle LP (:meth:`FastFormulation._lp`):
-#: no presolve and no scaling. The LP is tiny (61 columns, 170 rows), well scaled, and
-#: hot-started from the last step's basis with a median 4 simplex iterations, so both are
-#: overhead (issue 19: the same plans on every recorded alone call and the same 6.5 h mission;
-#: docs/performance.md). The branch and bound's relaxed LPs keep HiGHS's defaults: without
-#: scaling 10 of 1,131 coupled steps of 0.5 h gave other inputs.
-ALONE_LP_OPTIONS: dict[str, object] = {"presolve": "off", "simplex_scale_strategy": 0}
-
 
 @lru_cache(maxsize=16)
 def _reach_constants(params: MPCParams) -> tuple:
@@ -265,7 +257,7 @@ class FastFormulation(KeepsLastPlan):
         st, p = self._state, self.params.control
         if n == 1:
             if st.own_lp is None:
-                st.own_lp = HighsSolver(self._one.milp, p.time_limit, p.mip_rel_gap, options=ALONE_LP_OPTIONS)
+                st.own_lp = HighsSolver(self._one.milp, p.time_limit, p.mip_rel_gap)
             return st.own_lp
         if n not in st.relaxed:
             st.relaxed[n] = RelaxedLP(self._template(n), self.params)

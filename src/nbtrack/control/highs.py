@@ -11,8 +11,6 @@ Solves never raise: every outcome is a :class:`~nbtrack.control.backend.SolveRes
 from __future__ import annotations
 
 import time
-from types import MappingProxyType
-from typing import Mapping
 
 import highspy
 import numpy as np
@@ -41,14 +39,12 @@ STATUS = {
 _HighsClass = getattr(highspy, "_Highs", highspy.Highs)
 
 
-def new_highs(time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7, options: Mapping[str, object] = MappingProxyType({})):
-    """A silent, single-threaded HiGHS instance with the given limits (random seed 0) and any
-    further HiGHS ``options`` (name -> value)."""
+def new_highs(time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7):
+    """A silent, single-threaded HiGHS instance with the given limits (random seed 0)."""
     h = _HighsClass()
     for name, value in (("output_flag", False), ("threads", 1), ("time_limit", float(time_limit_s)),
-                        ("mip_rel_gap", float(mip_rel_gap)), ("random_seed", 0), *options.items()):
-        if h.setOptionValue(name, value) != highspy.HighsStatus.kOk:
-            raise ValueError(f"HiGHS does not accept the option {name} = {value!r}")
+                        ("mip_rel_gap", float(mip_rel_gap)), ("random_seed", 0)):
+        h.setOptionValue(name, value)
     return h
 
 
@@ -74,14 +70,12 @@ def _i32(a) -> np.ndarray:
 class HighsModel:
     """A persistent HiGHS model of one :class:`MILPArrays` (the backend's :class:`PersistentModel`).
 
-    ``col_lb``/``col_ub`` default to the arrays' own; ``relax`` passes the continuous relaxation;
-    ``options``: further HiGHS options (:func:`new_highs`).
+    ``col_lb``/``col_ub`` default to the arrays' own; ``relax`` passes the continuous relaxation.
     """
 
     def __init__(self, milp: MILPArrays, col_lb: np.ndarray | None = None, col_ub: np.ndarray | None = None,
-                 time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7, relax: bool = False,
-                 options: Mapping[str, object] = MappingProxyType({})):
-        self._h = new_highs(time_limit_s, mip_rel_gap, options)
+                 time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7, relax: bool = False):
+        self._h = new_highs(time_limit_s, mip_rel_gap)
         m = milp
         A = m.A.tocsc()
         integrality = np.zeros_like(m.integrality) if relax else m.integrality
@@ -150,16 +144,15 @@ class HighsSolver:
 
     ``time_limit_s`` bounds each solve (s); ``mip_rel_gap`` is HiGHS's relative MIP gap.
     ``cold``: every solve starts as a fresh model would (no basis, no previous solution as a
-    start), so its result does not depend on the solves before it. ``options``: further HiGHS
-    options (:func:`new_highs`).
+    start), so its result does not depend on the solves before it.
     """
 
     def __init__(self, milp: MILPArrays, time_limit_s: float = 1.0, mip_rel_gap: float = 1e-7,
-                 cold: bool = False, options: Mapping[str, object] = MappingProxyType({})):
+                 cold: bool = False):
         self.milp = milp
         self.time_limit_s = float(time_limit_s)
         self.cold = cold
-        self.model = HighsModel(milp, None, None, time_limit_s, mip_rel_gap, options=options)
+        self.model = HighsModel(milp, None, None, time_limit_s, mip_rel_gap)
         self._x0_idx = _i32(milp.x_cols[0])
 
     def set_x0(self, x0: np.ndarray) -> None:
