@@ -86,8 +86,9 @@ def make(sampler: str, params, climb: dict | None):
         return make_sampler(sampler, params)
     climb = dict(climb)
     approach_m = climb.pop("approach_m", CLIMB_APPROACH_M)
+    step = {k: climb.pop(k) for k in ("step_min_slope", "step_max_slope", "step_toll", "step_dense", "step_fresh") if k in climb}
     step_bands = climb.pop("step_bands", CLIMB_STEP_BANDS)
-    return make_track(params, name=sampler, climb=Climb(**climb), approach_m=approach_m, step_bands=step_bands)
+    return make_track(params, name=sampler, climb=Climb(**climb), approach_m=approach_m, step_bands=step_bands, **step)
 
 
 def fly_plume(seed: int, sampler: str, hours: float, long_hours: float, levels, climb=None) -> list[dict]:

@@ -190,6 +190,11 @@ class CrossingScore:
     cell_resolution: bool = False
     approach_m: float = math.inf
     step_bands: float = math.inf
+    step_min_slope: float = 0.0
+    step_max_slope: float = math.inf
+    step_toll: float = math.inf
+    step_dense: float = math.inf
+    step_fresh: float = 0.0
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
@@ -203,7 +208,7 @@ class CrossingScore:
         return np.log(self.uncertainty(stats)) - 0.5 * (delta / self.width_m) ** 2 - 0.5 * gap**2
 
     def step_limit(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int], score: np.ndarray,
-                   newest: float | None) -> np.ndarray:
+                   newest: float | None, crowd=None) -> np.ndarray:
         """``score`` (flat) with the cells farther from the own cell than ``max(TRACK_MIN_STEP_M,
         step_bands * ON_LEVEL_DECADES / |g|)`` (m; ``|g|`` the own cell's fitted slope) at -inf,
         where the vehicle's newest own sample ``newest`` (log10) is on the level (within
@@ -225,9 +230,20 @@ class CrossingScore:
         w = stats.window
         oy, ox = own_cell[0] - w.iy0, own_cell[1] - w.ix0
         slope = math.hypot(float(stats.grad_x[oy, ox]), float(stats.grad_y[oy, ox]))
+        if not self.step_min_slope <= slope <= self.step_max_slope:
+            return score
         reach = max(TRACK_MIN_STEP_M, self.step_bands * ON_LEVEL_DECADES / max(slope, 1e-12))
+        if crowd is not None and crowd(reach) >= self.step_dense:
+            return score
         iy, ix = np.indices(w.shape)
-        return np.where((stats.dx * np.hypot(iy - oy, ix - ox) <= reach).ravel(), score, -np.inf)
+        dist = stats.dx * np.hypot(iy - oy, ix - ox)
+        inside = dist <= reach
+        if self.step_fresh > 0 and getattr(stats, "freshness", None) is not None:
+            edge = float(dist[inside].max())
+            alone = 1.0 - math.exp(-0.5 * (edge / TRACK_LENGTH_M) ** 2)  # U at the edge, the newest sample alone
+            if float(self.uncertainty(stats)[inside].max()) < self.step_fresh * alone:
+                return score
+        return np.where(inside.ravel(), score, score - self.step_toll)
 
     def value_scale(self, stats: CellStats):
         """gamma; with ``cell_resolution``, at least the change of the estimate across half a cell,
@@ -569,7 +585,7 @@ class TrackingSampler(TwoStageSampler):
         searching = self.search and not np.any(stats.mean > stats_prior(stats, map) + PLUME_SEEN_DECADES)
         score = self._search_score(map, stats, own) if searching else super().stage1(map, stats, level_log10, own)
         if not searching and isinstance(self.score, CrossingScore):
-            score = self.score.step_limit(stats, level_log10, own, score, newest_own(map))
+            score = self.score.step_limit(stats, level_log10, own, score, newest_own(map), crowd_of(map, own))
         if self.spread is None or self.team is None or len(self.team.levels) != self.team.n_vehicles:
             return score
         approaching = getattr(self.score, "approaching", None)
@@ -592,6 +608,13 @@ class TrackingSampler(TwoStageSampler):
         dist = np.hypot(ys[:, None] - cy, xs[None, :] - cx)
         score = np.log(kalman_gain(stats.precision, map.sigma2)) - dist / self.params.action_range
         return score.ravel()
+
+
+def crowd_of(map: ProbabilisticMap, own: tuple[int, int]):
+    """``r -> number of the map's samples within r m of the centre of cell ``own``."""
+    cx, cy = map.grid.centre_of(*own)
+    d = np.hypot(map.column("x") - float(cx), map.column("y") - float(cy))
+    return lambda r: int(np.count_nonzero(d <= r))
 
 
 def newest_own(map: ProbabilisticMap) -> float | None:
@@ -628,7 +651,9 @@ def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = 
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
                approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True,
                climb: Climb | None = None, area_search: AreaSearch = AreaSearch(),
-               approach_m: float = math.inf, step_bands: float = math.inf) -> Sampler:
+               approach_m: float = math.inf, step_bands: float = math.inf, step_min_slope: float = 0.0,
+               step_max_slope: float = math.inf, step_toll: float = math.inf,
+               step_dense: float = math.inf, step_fresh: float = 0.0) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
     (``inf``: never) or where every cell's crossing is estimated beyond ``approach_m`` m
@@ -636,7 +661,9 @@ def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = 
     on-level bands of the own cell's slope (``inf``: d_act; :meth:`CrossingScore.step_limit`), the climb of :class:`Climb` (``None``: not), the search's target from
     ``area_search`` (``AreaSearch(cover=False)``: the area's centre only, as before issue 20)."""
     score = CrossingScore(params.noise_variance, width_m, recency=recency, approach_decades=approach_decades,
-                          cell_resolution=cell_resolution, approach_m=approach_m, step_bands=step_bands)
+                          cell_resolution=cell_resolution, approach_m=approach_m, step_bands=step_bands,
+                          step_min_slope=step_min_slope, step_max_slope=step_max_slope, step_toll=step_toll,
+                          step_dense=step_dense, step_fresh=step_fresh)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
     return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb, area_search=area_search)
 
