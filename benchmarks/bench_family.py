@@ -46,7 +46,7 @@ from nbtrack.levels import ON_LEVEL_DECADES
 from nbtrack.plume import family
 from nbtrack.plume.family import CLASSES, LEVELS
 from nbtrack.sampling import make_sampler
-from nbtrack.sampling.track import CLIMB_APPROACH_M, CLIMB_STEP_BANDS, Climb, make_track
+from nbtrack.sampling.track import CLIMB_APPROACH_M, CLIMB_STEP_BANDS, CLIMB_STEP_MIN_SLOPE, Climb, make_track
 from nbtrack.sim.harness import HarnessConfig, fly
 
 TUNING = range(0, 50)
@@ -81,14 +81,16 @@ def check_protocol(seeds: list[int], final: bool) -> None:
 
 def make(sampler: str, params, climb: dict | None):
     """The sampler ``sampler``, or with ``climb`` settings ``track-climb`` with that :class:`Climb`
-    (an ablation; the keys ``approach_m`` and ``step_bands`` set make_track's instead, inf: off)."""
+    (an ablation; the keys ``approach_m``, ``step_bands`` and ``step_min_slope`` set make_track's
+    instead; inf, inf, 0: off)."""
     if climb is None:
         return make_sampler(sampler, params)
     climb = dict(climb)
     approach_m = climb.pop("approach_m", CLIMB_APPROACH_M)
-    step = {k: climb.pop(k) for k in ("step_min_slope", "step_max_slope", "step_toll", "step_dense", "step_fresh") if k in climb}
     step_bands = climb.pop("step_bands", CLIMB_STEP_BANDS)
-    return make_track(params, name=sampler, climb=Climb(**climb), approach_m=approach_m, step_bands=step_bands, **step)
+    step_min_slope = climb.pop("step_min_slope", CLIMB_STEP_MIN_SLOPE)
+    return make_track(params, name=sampler, climb=Climb(**climb), approach_m=approach_m, step_bands=step_bands,
+                      step_min_slope=step_min_slope)
 
 
 def fly_plume(seed: int, sampler: str, hours: float, long_hours: float, levels, climb=None) -> list[dict]:
@@ -233,7 +235,8 @@ def main() -> None:
     ap.add_argument("--coverage-hours", type=float, default=0.0, help="also the coverage after this long (6.5)")
     ap.add_argument("--coverage-seeds", help="fly --coverage-hours only on these seeds (default: all)")
     ap.add_argument("--climb", help="fly track-climb with Climb(KEY=VALUE,...) instead of --sampler (ablations; approach_m=inf: "
-                    "without make_track's approach_m; step_bands=inf: without its step limit), "
+                    "without make_track's approach_m; step_bands=inf: without its step limit; step_min_slope=0: the limit "
+                    "on moderate slopes too, as before issue 20's fourth round), "
                     "e.g. momentum=0, step_m=240, first_here=0 or revisit_m=0")
     ap.add_argument("--levels", default=",".join(f"{lv:g}" for lv in LEVELS))
     ap.add_argument("--workers", type=int, default=2)

@@ -207,12 +207,15 @@ def contour_map(slope: float, offset: float = 0.0):
     return m
 
 
-@pytest.mark.parametrize("slope, offset, longest", [(0.03, 0.0, 20.0), (1e-3, 0.0, math.inf), (0.03, 0.4, math.inf)])
+@pytest.mark.parametrize("slope, offset, longest", [(0.03, 0.0, 20.0), (1e-3, 0.0, math.inf), (0.03, 0.4, math.inf),
+                                                    (0.014, 0.0, math.inf)])
 def test_on_a_steep_contour_track_climb_steps_short(slope, offset, longest):
     """Where the on-level band is narrow (+-0.25 decade at 0.03 decade/m: +-8 m) ``track`` takes its
     step ~d_act ahead along the contour (a plane's extrapolation); ``track-climb`` stays within
     max(20 m, 2 bands) of its own cell (``step_bands``). On a gentle slope (1e-3: bands of 250 m),
-    or where the own cell's estimate is off the level (0.4 decade), both step alike."""
+    where the own cell's estimate is off the level (0.4 decade), or on a moderate slope (0.014
+    decade/m, fitted 0.0072 at the own cell from samples +-10 m across: below ``step_min_slope``,
+    where the limit would be 69 m and the step 50 m), both step alike."""
     m = contour_map(slope, offset)
     far = make_sampler("track").select(m, POS, 1e-7, np.random.default_rng(0))
     near = make_sampler("track-climb").select(m, POS, 1e-7, np.random.default_rng(0))

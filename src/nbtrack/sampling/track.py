@@ -153,6 +153,10 @@ CLIMB_APPROACH_M = 90.0
 #: ``track-climb``'s longest tracking step, in on-level bands ``ON_LEVEL_DECADES / |g|`` of the own
 #: cell's slope (m), never under :data:`TRACK_MIN_STEP_M` (:meth:`CrossingScore.step_limit`).
 CLIMB_STEP_BANDS = 2.0
+#: ... applied only where the own cell's slope is at least this, log10 units per m (bands narrower
+#: than 2 x 0.25 / 0.008 = 62.5 m; 0: wherever the limit is shorter than d_act, as before). Tuning
+#: seeds 0-49: 6.5 h 1e-7 coverage >= 0.95 on 46 -> 50 of 50 (docs/tracking.md, "fourth round").
+CLIMB_STEP_MIN_SLOPE = 0.008
 TRACK_MIN_STEP_M = 20.0
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
@@ -191,10 +195,6 @@ class CrossingScore:
     approach_m: float = math.inf
     step_bands: float = math.inf
     step_min_slope: float = 0.0
-    step_max_slope: float = math.inf
-    step_toll: float = math.inf
-    step_dense: float = math.inf
-    step_fresh: float = 0.0
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
@@ -208,11 +208,12 @@ class CrossingScore:
         return np.log(self.uncertainty(stats)) - 0.5 * (delta / self.width_m) ** 2 - 0.5 * gap**2
 
     def step_limit(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int], score: np.ndarray,
-                   newest: float | None, crowd=None) -> np.ndarray:
+                   newest: float | None) -> np.ndarray:
         """``score`` (flat) with the cells farther from the own cell than ``max(TRACK_MIN_STEP_M,
         step_bands * ON_LEVEL_DECADES / |g|)`` (m; ``|g|`` the own cell's fitted slope) at -inf,
         where the vehicle's newest own sample ``newest`` (log10) is on the level (within
-        ``ON_LEVEL_DECADES``) and the window is tracked (not the approach mode).
+        ``ON_LEVEL_DECADES``), the window is tracked (not the approach mode) and ``|g|`` is at
+        least ``step_min_slope`` (log10 units per m).
 
         A pick ahead on the contour is a plane's extrapolation from the samples behind; its error
         across the contour grows with the step (the contour curves, the 35 m fit's slope is off)
@@ -223,6 +224,11 @@ class CrossingScore:
         (docs/tracking.md, "Issue 20, third round"). Where the newest sample is off the level (in
         the cusp at the source, where the 35 m fits miss the cliff and still read "on the level")
         the limit is not applied: there it held vehicles for hundreds of samples.
+        Where the slope is moderate (``|g|`` below ``step_min_slope``, limits of 62.5-90 m for
+        0.008) the limit is not applied either: there, on the way into a source's cusp, the vehicle
+        zigzagged across the contour within the limit until its whole neighbourhood was sampled and
+        then turned back, so it never went round the contour's end at the source (tuning plume 33,
+        1e-7: 6.5 h coverage 0.921, the source's end never reached; docs/tracking.md, "fourth round").
         ``inf`` (``track``): no limit."""
         if (not math.isfinite(self.step_bands) or getattr(stats, "grad_x", None) is None or newest is None
                 or abs(newest - level_log10) > ON_LEVEL_DECADES or self.approaching(stats, level_log10)):
@@ -230,20 +236,11 @@ class CrossingScore:
         w = stats.window
         oy, ox = own_cell[0] - w.iy0, own_cell[1] - w.ix0
         slope = math.hypot(float(stats.grad_x[oy, ox]), float(stats.grad_y[oy, ox]))
-        if not self.step_min_slope <= slope <= self.step_max_slope:
+        if slope < self.step_min_slope:
             return score
         reach = max(TRACK_MIN_STEP_M, self.step_bands * ON_LEVEL_DECADES / max(slope, 1e-12))
-        if crowd is not None and crowd(reach) >= self.step_dense:
-            return score
         iy, ix = np.indices(w.shape)
-        dist = stats.dx * np.hypot(iy - oy, ix - ox)
-        inside = dist <= reach
-        if self.step_fresh > 0 and getattr(stats, "freshness", None) is not None:
-            edge = float(dist[inside].max())
-            alone = 1.0 - math.exp(-0.5 * (edge / TRACK_LENGTH_M) ** 2)  # U at the edge, the newest sample alone
-            if float(self.uncertainty(stats)[inside].max()) < self.step_fresh * alone:
-                return score
-        return np.where(inside.ravel(), score, score - self.step_toll)
+        return np.where((stats.dx * np.hypot(iy - oy, ix - ox) <= reach).ravel(), score, -np.inf)
 
     def value_scale(self, stats: CellStats):
         """gamma; with ``cell_resolution``, at least the change of the estimate across half a cell,
@@ -585,7 +582,7 @@ class TrackingSampler(TwoStageSampler):
         searching = self.search and not np.any(stats.mean > stats_prior(stats, map) + PLUME_SEEN_DECADES)
         score = self._search_score(map, stats, own) if searching else super().stage1(map, stats, level_log10, own)
         if not searching and isinstance(self.score, CrossingScore):
-            score = self.score.step_limit(stats, level_log10, own, score, newest_own(map), crowd_of(map, own))
+            score = self.score.step_limit(stats, level_log10, own, score, newest_own(map))
         if self.spread is None or self.team is None or len(self.team.levels) != self.team.n_vehicles:
             return score
         approaching = getattr(self.score, "approaching", None)
@@ -608,13 +605,6 @@ class TrackingSampler(TwoStageSampler):
         dist = np.hypot(ys[:, None] - cy, xs[None, :] - cx)
         score = np.log(kalman_gain(stats.precision, map.sigma2)) - dist / self.params.action_range
         return score.ravel()
-
-
-def crowd_of(map: ProbabilisticMap, own: tuple[int, int]):
-    """``r -> number of the map's samples within r m of the centre of cell ``own``."""
-    cx, cy = map.grid.centre_of(*own)
-    d = np.hypot(map.column("x") - float(cx), map.column("y") - float(cy))
-    return lambda r: int(np.count_nonzero(d <= r))
 
 
 def newest_own(map: ProbabilisticMap) -> float | None:
@@ -651,19 +641,18 @@ def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = 
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
                approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True,
                climb: Climb | None = None, area_search: AreaSearch = AreaSearch(),
-               approach_m: float = math.inf, step_bands: float = math.inf, step_min_slope: float = 0.0,
-               step_max_slope: float = math.inf, step_toll: float = math.inf,
-               step_dense: float = math.inf, step_fresh: float = 0.0) -> Sampler:
+               approach_m: float = math.inf, step_bands: float = math.inf,
+               step_min_slope: float = 0.0) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
     (``inf``: never) or where every cell's crossing is estimated beyond ``approach_m`` m
     (``inf``: never; :meth:`CrossingScore.approaching`), tracking steps no longer than ``step_bands``
-    on-level bands of the own cell's slope (``inf``: d_act; :meth:`CrossingScore.step_limit`), the climb of :class:`Climb` (``None``: not), the search's target from
+    on-level bands of the own cell's slope (``inf``: d_act) where that slope is at least
+    ``step_min_slope`` (log10 units per m; :meth:`CrossingScore.step_limit`), the climb of :class:`Climb` (``None``: not), the search's target from
     ``area_search`` (``AreaSearch(cover=False)``: the area's centre only, as before issue 20)."""
     score = CrossingScore(params.noise_variance, width_m, recency=recency, approach_decades=approach_decades,
                           cell_resolution=cell_resolution, approach_m=approach_m, step_bands=step_bands,
-                          step_min_slope=step_min_slope, step_max_slope=step_max_slope, step_toll=step_toll,
-                          step_dense=step_dense, step_fresh=step_fresh)
+                          step_min_slope=step_min_slope)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
     return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb, area_search=area_search)
 
@@ -690,6 +679,6 @@ for _name, _factory in {
     "track-nospread": lambda p: make_track(p, name="track-nospread", spread=None),
     "track-noapproach": lambda p: make_track(p, name="track-noapproach", approach_decades=math.inf),
     "track-climb": lambda p: make_track(p, name="track-climb", climb=Climb(), approach_m=CLIMB_APPROACH_M,
-                                         step_bands=CLIMB_STEP_BANDS),
+                                         step_bands=CLIMB_STEP_BANDS, step_min_slope=CLIMB_STEP_MIN_SLOPE),
 }.items():
     register(_name, _factory)
