@@ -1,7 +1,7 @@
 """Issue 20: a level follower on the plume family -- one vehicle per level, from the faint tail.
 
     python benchmarks/bench_family.py --seeds 0-49                       # tuning seeds (the default)
-    python benchmarks/bench_family.py --seeds 1400-1499 --final --coverage-hours 6.5 --out DIR
+    python benchmarks/bench_family.py --seeds 1500-1599 --final --coverage-hours 6.5 --out DIR
 
 Each plume is ``nbtrack.plume.family(seed)``; each level is flown by one vehicle with the
 ``nbtrack ablate`` harness (:func:`nbtrack.sim.harness.fly`: the mission's vehicle step, a
@@ -15,13 +15,14 @@ of plumes where the level was reached, and the contour coverage (share of the tr
 The 2 h figures of a longer flight are its first 2 h (the flight does not know its length),
 so one flight per plume and level gives both. Per class of plume, the share meeting the goal.
 
-Protocol: seeds 0-49 are for tuning; the held-out seeds 1400-1499 are refused unless
+Protocol: seeds 0-49 are for tuning; the held-out seeds 1500-1599 are refused unless
 ``--final`` (evaluated once per change of the default, never looked at while tuning). Spent
 held-out seeds count as tuning cases now (allowed without ``--final``): 1000-1099, the first
 family's (whose start was fixed at (500, 500) m), and 1100-1199, this family's first held-out
 set (evaluated once, then looked at and used to design the area search; docs/tracking.md), and
-1200-1299 and 1300-1399, the second and third held-out sets (evaluated once each: with the area
-search and the climb's plateau and revisit rules, then with the climb's step limit; looked at).
+1200-1299, 1300-1399 and 1400-1499, the second to fourth held-out sets (evaluated once each: with
+the area search and the climb's plateau and revisit rules, with the climb's step limit, with that
+limit on slopes of 0.008 decade/m and more only; looked at).
 ``--workers`` processes (default 2) fly the plumes; results are ordered by seed, so a run is a
 function of its arguments. ``--out`` writes runs.csv, summary.json and the worst five plumes'
 tracks as pictures (worst = lowest on-level share of any level).
@@ -51,9 +52,9 @@ from nbtrack.sim.harness import HarnessConfig, fly
 
 TUNING = range(0, 50)
 #: Spent held-out seeds (evaluated once, then looked at): tuning cases now. 1000-1099 the first
-#: family's, 1100-1199 the current family's first held-out set.
-SPENT = range(1000, 1400)
-HELD_OUT = range(1400, 1500)
+#: family's, 1100-1499 the current family's first four held-out sets.
+SPENT = range(1000, 1500)
+HELD_OUT = range(1500, 1600)
 #: The goal per plume and level: whole-flight on-level share.
 GOAL = 0.90
 
@@ -229,7 +230,7 @@ def write_out(out: Path, rows: list[dict], table: list[dict], levels) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-49")
-    ap.add_argument("--final", action="store_true", help="allow the held-out seeds 1400-1499")
+    ap.add_argument("--final", action="store_true", help="allow the held-out seeds 1500-1599")
     ap.add_argument("--sampler", default="track")
     ap.add_argument("--hours", type=float, default=2.0)
     ap.add_argument("--coverage-hours", type=float, default=0.0, help="also the coverage after this long (6.5)")

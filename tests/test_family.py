@@ -130,12 +130,12 @@ def test_the_benchmark_refuses_held_out_seeds_without_final():
     from pathlib import Path
 
     bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_family.py"
-    out = subprocess.run([sys.executable, str(bench), "--seeds", "1450"], capture_output=True, text=True, timeout=120)
-    assert out.returncode != 0 and "--final" in out.stderr and "1400-1499" in out.stderr
+    out = subprocess.run([sys.executable, str(bench), "--seeds", "1550"], capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0 and "--final" in out.stderr and "1500-1599" in out.stderr
     spec = importlib.util.spec_from_file_location("bench_family", bench)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    mod.check_protocol([1450, 1499], final=True)
-    mod.check_protocol([3, 1050, 1150, 1250, 1350], final=False)  # the spent held-out sets are tuning cases
-    with pytest.raises(InputError, match="1400-1499"):
-        mod.check_protocol([1400], final=False)
+    mod.check_protocol([1550, 1599], final=True)
+    mod.check_protocol([3, 1050, 1150, 1250, 1350, 1450], final=False)  # the spent held-out sets are tuning cases
+    with pytest.raises(InputError, match="1500-1599"):
+        mod.check_protocol([1500], final=False)

@@ -24,9 +24,9 @@ Generator from the ranges of :class:`FamilyRanges` and keeps the first draw whos
 
 Rejected draws are counted. The draw (parameters, class, rejections, the measured widths, contour
 lengths, cliff and start decades) is in :attr:`FamilyPlume.record` and the field's description.
-Seeds 0-49 are for tuning, 1400-1499 held out; 1000-1099 (the first family's held-out seeds),
-1100-1199, 1200-1299 and 1300-1399 (this family's first three held-out sets) are spent, tuning cases
-now (benchmarks/bench_family.py, docs/tracking.md).
+Seeds 0-49 are for tuning, 1500-1599 held out; 1000-1099 (the first family's held-out seeds),
+1100-1199, 1200-1299, 1300-1399 and 1400-1499 (this family's first four held-out sets) are spent,
+tuning cases now (benchmarks/bench_family.py, docs/tracking.md).
 
 A scenario names a family plume as ``plume = "family:SEED"`` (:func:`parse_source`).
 """

@@ -225,10 +225,11 @@ class CrossingScore:
         the cusp at the source, where the 35 m fits miss the cliff and still read "on the level")
         the limit is not applied: there it held vehicles for hundreds of samples.
         Where the slope is moderate (``|g|`` below ``step_min_slope``, limits of 62.5-90 m for
-        0.008) the limit is not applied either: there, on the way into a source's cusp, the vehicle
-        zigzagged across the contour within the limit until its whole neighbourhood was sampled and
-        then turned back, so it never went round the contour's end at the source (tuning plume 33,
-        1e-7: 6.5 h coverage 0.921, the source's end never reached; docs/tracking.md, "fourth round").
+        0.008) the limit is not applied either: on the way into a source's cusp (slopes of
+        0.006-0.011) the vehicle zigzagged across the contour within the limit until its whole
+        neighbourhood was sampled and then turned back, so it never went round the contour's end at
+        the source (tuning plume 33, 1e-7: 6.5 h coverage 0.921 with the limit there, 0.963 without;
+        docs/tracking.md, "fourth round").
         ``inf`` (``track``): no limit."""
         if (not math.isfinite(self.step_bands) or getattr(stats, "grad_x", None) is None or newest is None
                 or abs(newest - level_log10) > ON_LEVEL_DECADES or self.approaching(stats, level_log10)):
