@@ -153,6 +153,10 @@ CLIMB_APPROACH_M = 90.0
 #: ``track-climb``'s longest tracking step, in on-level bands ``ON_LEVEL_DECADES / |g|`` of the own
 #: cell's slope (m), never under :data:`TRACK_MIN_STEP_M` (:meth:`CrossingScore.step_limit`).
 CLIMB_STEP_BANDS = 2.0
+#: ... applied only where the own cell's slope is at least this, log10 units per m (bands narrower
+#: than 2 x 0.25 / 0.008 = 62.5 m; 0: wherever the limit is shorter than d_act, as before). Tuning
+#: seeds 0-49: 6.5 h 1e-7 coverage >= 0.95 on 46 -> 50 of 50 (docs/tracking.md, "fourth round").
+CLIMB_STEP_MIN_SLOPE = 0.008
 TRACK_MIN_STEP_M = 20.0
 #: Straddle weight of the second prototype (SPEC decision 3): beta * sigma - |mu - l|.
 PROTOTYPE_BETA = 3.0
@@ -190,6 +194,7 @@ class CrossingScore:
     cell_resolution: bool = False
     approach_m: float = math.inf
     step_bands: float = math.inf
+    step_min_slope: float = 0.0
 
     def __call__(self, stats: CellStats, level_log10: float, own_cell: tuple[int, int]) -> np.ndarray:
         """Score per cell of ``stats.window`` (higher is better)."""
@@ -207,7 +212,8 @@ class CrossingScore:
         """``score`` (flat) with the cells farther from the own cell than ``max(TRACK_MIN_STEP_M,
         step_bands * ON_LEVEL_DECADES / |g|)`` (m; ``|g|`` the own cell's fitted slope) at -inf,
         where the vehicle's newest own sample ``newest`` (log10) is on the level (within
-        ``ON_LEVEL_DECADES``) and the window is tracked (not the approach mode).
+        ``ON_LEVEL_DECADES``), the window is tracked (not the approach mode) and ``|g|`` is at
+        least ``step_min_slope`` (log10 units per m).
 
         A pick ahead on the contour is a plane's extrapolation from the samples behind; its error
         across the contour grows with the step (the contour curves, the 35 m fit's slope is off)
@@ -218,6 +224,12 @@ class CrossingScore:
         (docs/tracking.md, "Issue 20, third round"). Where the newest sample is off the level (in
         the cusp at the source, where the 35 m fits miss the cliff and still read "on the level")
         the limit is not applied: there it held vehicles for hundreds of samples.
+        Where the slope is moderate (``|g|`` below ``step_min_slope``, limits of 62.5-90 m for
+        0.008) the limit is not applied either: on the way into a source's cusp (slopes of
+        0.006-0.011) the vehicle zigzagged across the contour within the limit until its whole
+        neighbourhood was sampled and then turned back, so it never went round the contour's end at
+        the source (tuning plume 33, 1e-7: 6.5 h coverage 0.921 with the limit there, 0.963 without;
+        docs/tracking.md, "fourth round").
         ``inf`` (``track``): no limit."""
         if (not math.isfinite(self.step_bands) or getattr(stats, "grad_x", None) is None or newest is None
                 or abs(newest - level_log10) > ON_LEVEL_DECADES or self.approaching(stats, level_log10)):
@@ -225,6 +237,8 @@ class CrossingScore:
         w = stats.window
         oy, ox = own_cell[0] - w.iy0, own_cell[1] - w.ix0
         slope = math.hypot(float(stats.grad_x[oy, ox]), float(stats.grad_y[oy, ox]))
+        if slope < self.step_min_slope:
+            return score
         reach = max(TRACK_MIN_STEP_M, self.step_bands * ON_LEVEL_DECADES / max(slope, 1e-12))
         iy, ix = np.indices(w.shape)
         return np.where((stats.dx * np.hypot(iy - oy, ix - ox) <= reach).ravel(), score, -np.inf)
@@ -628,15 +642,18 @@ def make_track(params: Sampling, tau_s: float = DEFAULT_TAU_S, width_m: float = 
                recency: bool = True, name: str = "track", spread: Spread | None = Spread(),
                approach_decades: float = APPROACH_DECADES, cell_resolution: bool = True,
                climb: Climb | None = None, area_search: AreaSearch = AreaSearch(),
-               approach_m: float = math.inf, step_bands: float = math.inf) -> Sampler:
+               approach_m: float = math.inf, step_bands: float = math.inf,
+               step_min_slope: float = 0.0) -> Sampler:
     """``track``: crossing score on local-linear estimates with forgetting ``tau_s``, search mode,
     same-level teammates spread (``spread=None``: not), approach mode beyond ``approach_decades``
     (``inf``: never) or where every cell's crossing is estimated beyond ``approach_m`` m
     (``inf``: never; :meth:`CrossingScore.approaching`), tracking steps no longer than ``step_bands``
-    on-level bands of the own cell's slope (``inf``: d_act; :meth:`CrossingScore.step_limit`), the climb of :class:`Climb` (``None``: not), the search's target from
+    on-level bands of the own cell's slope (``inf``: d_act) where that slope is at least
+    ``step_min_slope`` (log10 units per m; :meth:`CrossingScore.step_limit`), the climb of :class:`Climb` (``None``: not), the search's target from
     ``area_search`` (``AreaSearch(cover=False)``: the area's centre only, as before issue 20)."""
     score = CrossingScore(params.noise_variance, width_m, recency=recency, approach_decades=approach_decades,
-                          cell_resolution=cell_resolution, approach_m=approach_m, step_bands=step_bands)
+                          cell_resolution=cell_resolution, approach_m=approach_m, step_bands=step_bands,
+                          step_min_slope=step_min_slope)
     estimator = _estimator(tau_s, value_band=DEFAULT_VALUE_BAND if recency else math.inf)
     return TrackingSampler(params, score, estimator, name, spread=spread, climb=climb, area_search=area_search)
 
@@ -663,6 +680,6 @@ for _name, _factory in {
     "track-nospread": lambda p: make_track(p, name="track-nospread", spread=None),
     "track-noapproach": lambda p: make_track(p, name="track-noapproach", approach_decades=math.inf),
     "track-climb": lambda p: make_track(p, name="track-climb", climb=Climb(), approach_m=CLIMB_APPROACH_M,
-                                         step_bands=CLIMB_STEP_BANDS),
+                                         step_bands=CLIMB_STEP_BANDS, step_min_slope=CLIMB_STEP_MIN_SLOPE),
 }.items():
     register(_name, _factory)
