@@ -1,21 +1,22 @@
 """A map in the plume's frame (issue 16): samples re-projected about the source by the change of the
 measured wind since they were taken; a steady wind is the ground frame; merging stays a union."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from nbtrack import scenario, sim
-from nbtrack.config import Sampling
+from nbtrack.config import Puff, Sampling, WindPoint
 from nbtrack.errors import InputError
 from nbtrack.grid import Grid
 from nbtrack.mapping import Window
-from nbtrack.mapping.frame import DIRECTION_STEP_DEG, PlumeFrame
+from nbtrack.mapping.frame import DIRECTION_STEP_DEG, PlumeFrame, StabilityHistory
 from nbtrack.mapping.gradient import LocalLinearEstimator
 from nbtrack.plume import FramedField, ListFrames, PuffField
 from nbtrack.sampling import new_map
-from nbtrack.sim.frame import plume_frame, samples_in_frame
+from nbtrack.sim.frame import briggs_spread, plume_frame, samples_in_frame
 from nbtrack.sim.timeline import Timeline
 
 GRID = Grid(0.0, 0.0, 10.0, 100, 100)
@@ -188,3 +189,135 @@ def test_a_plume_frame_mission_resumes_byte_identically(tmp_path):
     sim.resume(tmp_path / "split")
     for name in ("samples.csv", "trajectories.csv", "metrics_over_time.csv"):
         assert (tmp_path / "straight" / name).read_bytes() == (tmp_path / "split" / name).read_bytes(), name
+
+
+# --- the stability class in the frame (sampling.frame_stability) ---------------------------------
+
+SOURCE_B = (1000.0, 5000.0)
+B, C = 1.0, 2.0  # class indices
+
+
+def _b_to_c_field(change: float = 4000.0) -> PuffField:
+    """A steady wind from 270 deg (axis +x) at 4 m/s whose class steps from B to C at ``change`` s."""
+    return PuffField(Puff(source_x=SOURCE_B[0], source_y=SOURCE_B[1], wind_interpolation="step",
+                          wind=(WindPoint(t=0.0, direction=270.0, speed=4.0, stability="B"),
+                                WindPoint(t=change, direction=270.0, speed=4.0, stability="C"))))
+
+
+def _stable_frame(spread=briggs_spread) -> PlumeFrame:
+    return PlumeFrame(SOURCE_B, True, spread, 10.0, 0.0, 12_000.0)
+
+
+def _b_transects(fld, t: float):
+    """Samples of ``fld`` at ``t`` s across the plume at 2, 3, 4 and 6 km downwind (above 1e-9 kg/m^3)."""
+    x = np.repeat(SOURCE_B[0] + np.array([2000.0, 3000.0, 4000.0, 6000.0]), 41)
+    y = SOURCE_B[1] + np.tile(np.linspace(-800.0, 800.0, 41), 4)
+    c = fld.at(x, y, t)
+    ok = c > 1e-9
+    return x[ok], y[ok], np.log10(c[ok])
+
+
+def test_samples_taken_under_class_b_mapped_to_class_c_match_the_c_truth():
+    fld = _b_to_c_field()
+    x, y, z = _b_transects(fld, 3600.0)  # the steady class-B plume
+    t_now = 4000.0 + 9000.0 / 4.0 + 600.0  # the class-C front has passed 9 km
+    n = z.size
+    history = StabilityHistory.of(np.append(np.full(n, 3600.0), [4000.0, t_now]), np.append(np.full(n, B), [C, C]))
+    args = (x, y, z, np.full(n, 270.0), np.full(n, 4.0))
+    for frame, worse in ((_stable_frame(), False), (_stable_frame(None), True)):
+        px, py, pz = frame.project(*args, frame.reference(270.0, 4.0, t_now, history), -12.0, np.full(n, 3600.0),
+                                   np.full(n, B))
+        err = np.sqrt(np.mean((pz - np.log10(np.maximum(fld.at(px, py, t_now), 1e-30))) ** 2))
+        assert (err > 0.3) if worse else (err < 0.05), err  # 0.41 decades as taken, 0.01 mapped
+    # the mapped samples keep their downwind distance and are drawn towards the (narrower) axis
+    assert np.allclose(px, x) and (np.abs(py - SOURCE_B[1]) <= np.abs(y - SOURCE_B[1]) + 1e-9).all()
+
+
+def test_the_class_change_travels_down_the_plume_as_a_front():
+    frame = _stable_frame()
+    x = SOURCE_B[0] + np.array([1000.0, 5000.0])  # 1 km and 5 km downwind, 200 m off the axis
+    y = np.full(2, SOURCE_B[1] + 200.0)
+    history = StabilityHistory.of([0.0, 4000.0], [B, C])
+    t_now = 4000.0 + 2000.0 / 4.0  # the front is 2 km down: 1 km is under C now, 5 km still under B
+    px, py, pz = frame.project(x, y, np.full(2, -7.0), np.full(2, 270.0), np.full(2, 4.0),
+                               frame.reference(270.0, 4.0, t_now, history), -12.0, np.zeros(2), np.full(2, B))
+    sy_b, _ = briggs_spread(np.array([1000.0]), 1)
+    sy_c, _ = briggs_spread(np.array([1000.0]), 2)
+    assert py[0] - SOURCE_B[1] == pytest.approx(200.0 * sy_c[0] / sy_b[0]) and pz[0] > -7.0  # narrower, higher
+    assert (px[1], py[1], pz[1]) == (x[1], y[1], -7.0)  # beyond the front: as taken
+    # samples taken under C at 4400 s: at 1 km released under C (4150 s), at 5 km under B (3150 s)
+    _, py, _ = frame.project(x, y, np.full(2, -7.0), np.full(2, 270.0), np.full(2, 4.0),
+                             frame.reference(270.0, 4.0, 4000.0 + 9000.0 / 4.0, history), -12.0, np.full(2, 4400.0),
+                             np.full(2, C))
+    assert py[0] == y[0] and py[1] < y[1]  # 1 km: C then and now; 5 km: B then, C now
+
+
+def test_the_class_history_is_a_function_of_the_sample_set():
+    rng = np.random.default_rng(4)
+    t = rng.uniform(0.0, 1000.0, 200)
+    k = np.where(t < 400.0, B, np.where(t < 700.0, C, B))
+    k[::7] = np.nan  # samples without a class do not count
+    h = StabilityHistory.of(t, k)
+    order = rng.permutation(t.size)
+    assert StabilityHistory.of(t[order], k[order]) == h
+    assert h.classes == (1, 2, 1) and 400.0 <= h.times[0] and h.times[1] >= 700.0
+    assert h.agrees([100.0, 500.0, 900.0], [B, C, np.nan]) and not h.agrees([500.0], [B])
+    assert StabilityHistory.of(t, np.full(t.size, np.nan)) is None
+
+
+def test_a_constant_class_is_the_frame_without_stability_exactly():
+    rng = np.random.default_rng(5)
+    n = 50
+    x, y, z = rng.uniform(1000, 9000, n), rng.uniform(1000, 9000, n), rng.uniform(-9, -5, n)
+    d, u, t = rng.uniform(215, 275, n), rng.uniform(3, 5, n), np.sort(rng.uniform(0, 20000, n))
+    history = StabilityHistory.of(t, np.full(n, C))
+    a = _stable_frame().project(x, y, z, d, u, _stable_frame().reference(250.0, 4.0, 20000.0, history), -12.0, t,
+                                np.full(n, C))
+    b = _stable_frame(None).project(x, y, z, d, u, _stable_frame(None).reference(250.0, 4.0), -12.0)
+    for p, q in zip(a, b):
+        np.testing.assert_array_equal(p, q)
+
+
+def test_merging_maps_with_a_class_change_is_commutative_and_idempotent():
+    grid = Grid(0.0, 0.0, 10.0, 1000, 1000)
+    frame = _stable_frame()
+    rng = np.random.default_rng(6)
+    a, b = (new_map(Sampling(process_noise=1e-5), grid, v, frame) for v in (0, 1))
+    for k in range(120):
+        t = 40.0 * k
+        (a if k % 3 else b).record(t, float(rng.uniform(1500, 7000)), float(rng.uniform(4000, 6000)),
+                                   float(rng.uniform(-9, -5)), (270.0 - 0.01 * k, 4.0, B if t < 2000.0 else C))
+    ab, ba = a.copy(), b.copy()
+    win = Window(380, 520, 150, 700)
+    ab.stats(win)  # a projection (and a history) made before the merge must not change the merged map
+    ab.merge(b)
+    ba.merge(a)
+    ba.merge(a)
+    assert ab.projected().ref[2].classes == (1, 2)
+    np.testing.assert_array_equal(ab.stats(win).mean, ba.stats(win).mean)
+    np.testing.assert_array_equal(ab.stats(win).var, ba.stats(win).var)
+
+
+def test_the_mission_maps_and_the_map_at_t_map_the_class_change_alike():
+    toml = SMALL.replace("vehicles = [{start = [1300.0, 1200.0], level = 1e-6}]",
+                         "vehicles = [{start = [650.0, 600.0], level = 1e-5}]").replace(
+        "wind = [{t = 0.0, direction = 225.0, speed = 3.0}, {t = 600.0, direction = 250.0, speed = 4.0}]",
+        'wind = [{t = 0.0, direction = 225.0, speed = 3.0, stability = "B"}, {t = 30.0, direction = 226.0, '
+        'speed = 3.0, stability = "C"}, {t = 600.0, direction = 250.0, speed = 4.0, stability = "C"}]')
+    scn = scenario.from_toml(toml)
+    mission = sim.loop.Mission(scn, PuffField(scn.puff))
+    for _ in range(200):
+        mission.step()
+    m = mission.vehicles[0].map
+    p = m.projected()
+    assert p.ref[2].classes == (1, 2)  # the map learnt the change from its samples' records
+    plain = dataclasses.replace(m.frame, spread=None)
+    newest = m.column("t").argmax()
+    x, _, z = plain.project(m.column("x"), m.column("y"), m.column("z"), m.column("wind_dir"), m.column("wind_speed"),
+                            plain.reference(m.column("wind_dir")[newest], m.column("wind_speed")[newest]), m.prior_mean)
+    assert (np.abs(x - p.x) + np.abs(z - p.z) > 1e-6).sum() >= 5  # the front has passed some early samples
+    tl = mission.timeline
+    seen = tl.in_frame(tl.samples(mission.record), m.now)
+    order = np.argsort(m.column("t"), kind="stable")
+    for a in "xyz":
+        np.testing.assert_allclose(seen[a], getattr(p, a)[order], rtol=0, atol=1e-9)

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..grid import Grid
-from .frame import PlumeFrame
+from .frame import PlumeFrame, StabilityHistory
 from .estimate import (PAPER_D_IMP_M, PAPER_R_I, CellStats, Estimator, ImpactAreaEstimator, SampleView, Window,
                        age_weight, cell_index, half_width_cells, literal_kernel)
 
@@ -31,11 +31,13 @@ from .estimate import (PAPER_D_IMP_M, PAPER_R_I, CellStats, Estimator, ImpactAre
 ID_BITS = 40
 
 #: One stored sample: its record plus its cell (derived from x, y on the map's grid) and the wind
-#: measured with it (direction deg from, speed m/s; NaN where not measured: maps in the ground frame).
+#: measured with it (direction deg from, speed m/s, stability class index 0 = A; NaN where not measured:
+#: maps in the ground frame).
 ROW_DTYPE = np.dtype([("id", np.int64), ("vehicle", np.int32), ("t", float), ("x", float), ("y", float),
-                      ("z", float), ("iy", np.int64), ("ix", np.int64), ("wind_dir", float), ("wind_speed", float)])
+                      ("z", float), ("iy", np.int64), ("ix", np.int64), ("wind_dir", float), ("wind_speed", float),
+                      ("wind_class", float)])
 #: Columns an older checkpoint may lack (filled with NaN: no wind measured).
-_OPTIONAL_COLUMNS = ("wind_dir", "wind_speed")
+_OPTIONAL_COLUMNS = ("wind_dir", "wind_speed", "wind_class")
 
 
 def sample_id(vehicle: int, seq: int) -> int:
@@ -46,7 +48,8 @@ def sample_id(vehicle: int, seq: int) -> int:
 @dataclass(frozen=True)
 class Sample:
     """One measurement: ``z`` is the measured log10 concentration (kg m-3) at ``(x, y)`` m, time ``t`` s;
-    ``wind_dir`` (deg, from) and ``wind_speed`` (m/s) the wind measured with it (NaN: none)."""
+    ``wind_dir`` (deg, from), ``wind_speed`` (m/s) and ``wind_class`` (stability class index, 0 = A)
+    the wind measured with it (NaN: none)."""
 
     id: int
     vehicle: int
@@ -56,6 +59,7 @@ class Sample:
     z: float
     wind_dir: float = math.nan
     wind_speed: float = math.nan
+    wind_class: float = math.nan
 
 
 class ProbabilisticMap:
@@ -109,6 +113,7 @@ class ProbabilisticMap:
         self.frame = frame
         self._newest_row = -1  # row of the newest sample (largest t, then id): its wind is the reference
         self._projection: _Projection | None = None
+        self._history: StabilityHistory | None = None  # the class over time, from the samples (plume frame)
         self.estimator = estimator if estimator is not None else ImpactAreaEstimator(
             literal_kernel(half_width_cells(PAPER_D_IMP_M, grid.dx), PAPER_R_I))
         self._bucket = int(bucket_cells)
@@ -144,20 +149,20 @@ class ProbabilisticMap:
     def sample_records(self) -> list[Sample]:
         """All samples as :class:`Sample` records, sorted by id."""
         r = self._rows[: self._n][np.argsort(self._rows["id"][: self._n], kind="stable")]
-        return [Sample(int(i), int(ve), float(t), float(x), float(y), float(z), float(wd), float(ws))
-                for i, ve, t, x, y, z, wd, ws in zip(*(r[name] for name in ("id", "vehicle", "t", "x", "y", "z",
-                                                                           "wind_dir", "wind_speed")))]
+        return [Sample(int(i), int(ve), float(t), float(x), float(y), float(z), float(wd), float(ws), float(wc))
+                for i, ve, t, x, y, z, wd, ws, wc in zip(*(r[name] for name in ("id", "vehicle", "t", "x", "y", "z",
+                                                                               "wind_dir", "wind_speed", "wind_class")))]
 
     # --- adding ------------------------------------------------------------------------------
-    def record(self, t: float, x: float, y: float, z: float, wind: tuple[float, float] | None = None) -> int:
+    def record(self, t: float, x: float, y: float, z: float, wind: tuple[float, ...] | None = None) -> int:
         """Add the owner's own new measurement (log10 value ``z`` at ``(x, y)`` m, time ``t`` s, in the
-        measured ``wind`` (direction deg from, speed m/s), if any); its id."""
+        measured ``wind`` (direction deg from, speed m/s[, stability class index]), if any); its id."""
         while sample_id(self.vehicle, self._own_seq) in self._row_of:
             self._own_seq += 1
         sid = sample_id(self.vehicle, self._own_seq)
         self._own_seq += 1
-        wd, ws = wind if wind is not None else (math.nan, math.nan)
-        self.add(Sample(sid, self.vehicle, t, x, y, z, float(wd), float(ws)))
+        wd, ws, wc = (tuple(wind) + (math.nan,))[:3] if wind is not None else (math.nan, math.nan, math.nan)
+        self.add(Sample(sid, self.vehicle, t, x, y, z, float(wd), float(ws), float(wc)))
         return sid
 
     def add(self, sample: Sample) -> bool:
@@ -170,7 +175,8 @@ class ProbabilisticMap:
         if not math.isfinite(sample.z):
             raise InputError("sample.z", sample.z, "a finite log10 concentration")
         row = np.array([(sample.id, sample.vehicle, sample.t, sample.x, sample.y, sample.z,
-                         *cell_index(self.grid, sample.x, sample.y), sample.wind_dir, sample.wind_speed)], dtype=ROW_DTYPE)
+                         *cell_index(self.grid, sample.x, sample.y), sample.wind_dir, sample.wind_speed,
+                         sample.wind_class)], dtype=ROW_DTYPE)
         self._check_wind(row)
         self._append(row)
         return True
@@ -277,6 +283,9 @@ class ProbabilisticMap:
             if self._newest_row < 0 or tuple(key[row]) > tuple(key[self._newest_row]):
                 self._newest_row = row
         self._n = hi
+        if self.frame is not None and self.frame.spread is not None and np.isfinite(rows["wind_class"]).any():
+            if self._history is None or not self._history.agrees(rows["t"], rows["wind_class"]):
+                self._history = StabilityHistory.of(self._rows["t"][:hi], self._rows["wind_class"][:hi])
 
     # --- queries ---------------------------------------------------------------------------
     def last_seen(self, vehicle: int) -> tuple[float, float, float] | None:
@@ -325,7 +334,9 @@ class ProbabilisticMap:
         """The samples re-projected to the reference wind (plume frame only): the newest sample's
         wind on the frame's lattice. All rows are re-projected when the reference changes, new rows
         appended otherwise; cells outside the grid are marked (``inside`` False)."""
-        ref = self.frame.reference(*self._rows[["wind_dir", "wind_speed"]][self._newest_row].tolist())
+        newest = self._rows[self._newest_row]
+        ref = self.frame.reference(float(newest["wind_dir"]), float(newest["wind_speed"]), float(newest["t"]),
+                                   self._history)
         p = self._projection
         if p is None or p.ref != ref:
             p = self._projection = _Projection(ref, np.empty(0), np.empty(0), np.empty(0), np.empty(0, np.int64),
@@ -356,7 +367,7 @@ class _Projection:
     """A map's samples (insertion rows ``[0, len)``) re-projected to the reference wind ``ref``:
     positions m, log10 values, cells (clipped) and whether the position lies in the work area."""
 
-    ref: tuple[int, int]
+    ref: tuple
     x: np.ndarray
     y: np.ndarray
     z: np.ndarray
@@ -367,7 +378,8 @@ class _Projection:
     def extended(self, m: ProbabilisticMap, lo: int, hi: int) -> "_Projection":
         """This projection with ``m``'s rows ``[lo, hi)`` added."""
         r = m._rows[lo:hi]
-        x, y, z = m.frame.project(r["x"], r["y"], r["z"], r["wind_dir"], r["wind_speed"], self.ref, m.prior_mean)
+        x, y, z = m.frame.project(r["x"], r["y"], r["z"], r["wind_dir"], r["wind_speed"], self.ref, m.prior_mean,
+                                  r["t"], r["wind_class"])
         g = m.grid
         inside = (x >= g.xmin) & (x <= g.xmax) & (y >= g.ymin) & (y <= g.ymax)
         iy, ix = g.cell_of(x, y)

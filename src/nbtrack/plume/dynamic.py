@@ -250,6 +250,17 @@ def wind_of(field, t) -> tuple[np.ndarray, np.ndarray] | None:
     return direction, speed
 
 
+def stability_of(field, t) -> np.ndarray | None:
+    """The stability class index (0 = A .. 5 = F) of ``field`` at field times ``t`` s from its wind
+    schedule (as :func:`wind_of`); None for a field without one."""
+    if isinstance(field, Instant):
+        field, t = field.field, field.t
+    wind = getattr(field, "wind", None)
+    if wind is None:
+        return None
+    return wind(t)[2]
+
+
 def source_of(field) -> tuple[float, float] | None:
     """The source position ``(x, y)`` m a field knows (the puff model's), or None."""
     config = getattr(field.field if isinstance(field, Instant) else field, "config", None)

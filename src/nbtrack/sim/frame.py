@@ -10,11 +10,15 @@ wind the vehicle measured).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import InputError
-from ..mapping.frame import PlumeFrame
-from ..plume.dynamic import source_of, wind_of
+from ..mapping.frame import PlumeFrame, StabilityHistory
+from ..plume.dynamic import source_of, stability_of, wind_of
+from ..plume.gaussian import STABILITY_CLASSES, briggs_sigmas
+from ..plume.puff import MIN_TRAVEL_M
 from ..scenario import Scenario
 
 
@@ -31,7 +35,20 @@ def plume_frame(scn: Scenario, fld) -> PlumeFrame | None:
     if source is None:
         raise InputError("sampling.frame_source", None, "the source position [x, y] in m: the plume frame turns "
                          f"about it and the field {scn.plume!r} does not know it")
-    return PlumeFrame((float(source[0]), float(source[1])), sp.frame_dilution)
+    sx, sy = float(source[0]), float(source[1])
+    if not sp.frame_stability:
+        return PlumeFrame((sx, sy), sp.frame_dilution)
+    g = fld.grid
+    reach = max(math.hypot(x - sx, y - sy) for x in (g.xmin, g.xmax) for y in (g.ymin, g.ymax))
+    config = getattr(fld, "config", None)
+    return PlumeFrame((sx, sy), sp.frame_dilution, briggs_spread, float(getattr(config, "source_height", 0.0)),
+                      float(getattr(config, "receptor_height", 0.0)), reach)
+
+
+def briggs_spread(r, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The Briggs rural ``(sigma_y, sigma_z)`` m at downwind distances ``r`` m under class index ``k``
+    (0 = A), ``r`` clipped below as the puff model clips a puff's travel."""
+    return briggs_sigmas(np.maximum(r, MIN_TRAVEL_M), STABILITY_CLASSES[int(k)])
 
 
 def samples_in_frame(frame: PlumeFrame | None, scn: Scenario, fld, s: dict[str, np.ndarray],
@@ -43,6 +60,8 @@ def samples_in_frame(frame: PlumeFrame | None, scn: Scenario, fld, s: dict[str, 
         return s
     start = float(scn.plume_options.field_start)
     wd, ws = wind_of(fld, start + s["t"])
-    ref = frame.reference(*(float(a) for a in wind_of(fld, start + float(t_s))))
-    x, y, z = frame.project(s["x"], s["y"], s["z"], wd, ws, ref, scn.sampling.floor_log10)
+    wc = np.asarray(stability_of(fld, start + s["t"]), dtype=float)
+    history = StabilityHistory.of(s["t"], wc) if frame.spread is not None else None
+    ref = frame.reference(*(float(a) for a in wind_of(fld, start + float(t_s))), float(t_s), history)
+    x, y, z = frame.project(s["x"], s["y"], s["z"], wd, ws, ref, scn.sampling.floor_log10, s["t"], wc)
     return {"t": s["t"], "x": x, "y": y, "z": z}

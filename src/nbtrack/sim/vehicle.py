@@ -27,7 +27,7 @@ import numpy as np
 from .. import plant
 from ..config import Sampling
 from ..mapping import ProbabilisticMap
-from ..plume.dynamic import wind_of
+from ..plume.dynamic import stability_of, wind_of
 from ..sampling import PointEvent, PointStatus, Proposal, Sampler, SamplingPoints, measure
 
 
@@ -92,7 +92,7 @@ class Vehicle:
         wind = None
         if self.map.frame is not None:  # a map in the plume frame: the wind measured on board with the sample
             d, u = wind_of(fld, t)
-            wind = (float(d), float(u))
+            wind = (float(d), float(u), float(stability_of(fld, t)))
         self.map.record(t, p.x, p.y, z, wind)
         return event, z
 
