@@ -45,8 +45,9 @@ sample is mapped by the similarity of the Gaussian plume at that distance::
 ``V`` the vertical factor with the ground reflection at the frame's source and receptor heights
 (the centreline's dilution). The class over time is the map's :class:`StabilityHistory`, a
 function of its samples' records (time, class), so merging stays a union; the front's distance
-is compared on a lattice of :data:`FRONT_STEP_M`. Samples without a class, upwind of the source
-or at the floor value keep what the rotation and the dilution gave them.
+is compared on a lattice of :data:`FRONT_STEP_M`. Samples without a class, nearer the source
+than :data:`MIN_STABILITY_DISTANCE_M` downwind (upwind included) or at the floor value keep what
+the rotation and the dilution gave them.
 """
 
 from __future__ import annotations
@@ -65,6 +66,9 @@ DIRECTION_STEP_DEG = 0.05
 SPEED_STEP_DECADES = 0.001
 #: The stability front's lattice, m (12.5 s of its travel at 4 m/s).
 FRONT_STEP_M = 50.0
+#: Samples nearer the source than this (m, downwind) keep their class: the Briggs sigmas are fitted for
+#: 100 m to 10 km, and nearer an elevated source the centreline's vertical factor is vanishingly small.
+MIN_STABILITY_DISTANCE_M = 100.0
 
 #: ``spread(r, k)``: the plume's ``(sigma_y, sigma_z)`` m at downwind distances ``r`` m (> 0) under class index ``k``.
 Spread = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]]
@@ -181,7 +185,7 @@ class PlumeFrame:
         then = history.at(t - r / u)
         now = np.asarray(history.classes)[(np.asarray(fronts, dtype=float)[None, :] * FRONT_STEP_M
                                            >= r[:, None]).sum(axis=1)]
-        moved = np.flatnonzero(recorded & (r > 0) & (then != now))
+        moved = np.flatnonzero(recorded & (r >= MIN_STABILITY_DISTANCE_M) & (then != now))
         if not moved.size:
             return px, py, pz
         rm = r[moved]
@@ -194,14 +198,14 @@ class PlumeFrame:
         nm = n[moved] * (sy1 / sy0)
         px[moved] = self.source[0] + rm * ex - nm * ey
         py[moved] = self.source[1] + rm * ey + nm * ex
-        shift = np.log10(self._centreline(sy1, sz1) / self._centreline(sy0, sz0))
+        shift = (self._log_centreline(sy1, sz1) - self._log_centreline(sy0, sz0)) / math.log(10.0)
         lifted = above[moved]
         pz[moved] = np.where(lifted, np.maximum(pz[moved] + shift, floor_log10), pz[moved])
         return px, py, pz
 
-    def _centreline(self, sigma_y, sigma_z) -> np.ndarray:
-        """The Gaussian plume's centreline factor ``V(sigma_z) / (sigma_y sigma_z)`` (ground reflection), m^-2."""
+    def _log_centreline(self, sigma_y, sigma_z) -> np.ndarray:
+        """The natural log of the Gaussian plume's centreline factor ``V(sigma_z) / (sigma_y sigma_z)``
+        (``V``: the vertical factor with the ground reflection), m^-2."""
         h, zr = self.source_height, self.receptor_height
-        with np.errstate(under="ignore"):
-            v = np.exp(-0.5 * ((zr - h) / sigma_z) ** 2) + np.exp(-0.5 * ((zr + h) / sigma_z) ** 2)
-        return v / (sigma_y * sigma_z)
+        log_v = np.logaddexp(-0.5 * ((zr - h) / sigma_z) ** 2, -0.5 * ((zr + h) / sigma_z) ** 2)
+        return log_v - np.log(sigma_y) - np.log(sigma_z)
