@@ -303,8 +303,11 @@ def test_the_mission_maps_and_the_map_at_t_map_the_class_change_alike():
                          "vehicles = [{start = [650.0, 600.0], level = 1e-5}]").replace(
         "wind = [{t = 0.0, direction = 225.0, speed = 3.0}, {t = 600.0, direction = 250.0, speed = 4.0}]",
         'wind = [{t = 0.0, direction = 225.0, speed = 3.0, stability = "B"}, {t = 30.0, direction = 226.0, '
-        'speed = 3.0, stability = "C"}, {t = 600.0, direction = 250.0, speed = 4.0, stability = "C"}]')
+        'speed = 3.0, stability = "C"}, {t = 600.0, direction = 250.0, speed = 4.0, stability = "C"}]').replace(
+        'map_frame = "plume"', 'map_frame = "plume"\nframe_stability = true')
     scn = scenario.from_toml(toml)
+    assert plume_frame(scn.replace(sampling={**scn.sampling.model_dump(), "frame_stability": False}),
+                       PuffField(scn.puff)).spread is None  # off: the class is only forgotten
     mission = sim.loop.Mission(scn, PuffField(scn.puff))
     for _ in range(200):
         mission.step()

@@ -79,9 +79,10 @@ class Sampling(Section):
         "the frame; None: the field's own source)")
     frame_dilution: bool = Field(default=True, description="plume frame: shift each sample's log10 value by "
                                  "log10(u_sample / u_now), the 1/u dilution of the Gaussian plume")
-    frame_stability: bool = Field(default=True, description="plume frame: map a sample taken under another "
+    frame_stability: bool = Field(default=False, description="plume frame: map a sample taken under another "
                                   "stability class (at its release time) to the current one, scaling its crosswind "
-                                  "offset by sigma_y now/then and its value by the centreline's dilution change")
+                                  "offset by sigma_y now/then and its value by the centreline's dilution change "
+                                  "(false: the class is only forgotten)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Sampling":
