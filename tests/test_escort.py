@@ -7,6 +7,7 @@ from nbtrack.grid import Grid
 from nbtrack.mapping import Sample
 from nbtrack.config import Control, Sampling
 from nbtrack.sampling import TeamContext, make_sampler, new_map
+from nbtrack.mapping.frame import PlumeFrame
 from nbtrack.sampling.escort import Escort
 
 GRID = Grid.from_extent(0, 10000, 0, 10000, 10.0)
@@ -109,3 +110,34 @@ def test_a_forgotten_level_is_not_well_sampled_and_is_tracked_again():
         m.add(Sample(id=0, vehicle=0, t=60.0, x=4000.0, y=1100.0, z=-7.0))
     assert e.propose(fresh, here, 1e-5, rng) != (1005.0, 1005.0)  # escorts
     assert e.propose(stale, here, 1e-5, rng) == (1005.0, 1005.0)  # its level forgotten: back to it
+
+
+def reach_map(far_z: float, far_x: float = 5000.0):
+    """A map in the plume frame (source (1000, 5000), wind from 270 deg: the axis is +x) of vehicle 0
+    (level 1e-7) with 60 on-level samples on its contour 1 km off the axis and one sample on the axis
+    at ``far_x`` with log10 value ``far_z``."""
+    frame = PlumeFrame((1000.0, 5000.0))
+    m = new_map(PARAMS, GRID, 0, frame)
+    for k in range(60):
+        m.record(float(k), 1500.0 + 50.0 * k, 6000.0, -7.0, (270.0, 4.0))
+    m.record(60.0, far_x, 5000.0, far_z, (270.0, 4.0))
+    return m
+
+
+def test_the_outer_vehicle_reaches_down_the_axis_while_the_region_is_open():
+    e = Escort(Fixed(), PARAMS.model_copy(update={"outer_reach": True}), min_on_level=50)
+    e.bind(TeamContext(0, 2, GRID, control=Control(d_com=3000.0), levels=(1e-7, 1e-5)))
+    here, rng = np.array([4000.0, 6000.0]), np.random.default_rng(0)
+    x, y = e.propose(reach_map(-6.5), here, 1e-7, rng)  # the farthest axis sample is above 1e-7: open
+    aim = np.array([5000.0 + 2 * PARAMS.action_range, 5000.0])
+    assert np.hypot(x - here[0], y - here[1]) <= PARAMS.action_range + 10
+    assert np.dot([x - here[0], y - here[1]], aim - here) > 0.9 * PARAMS.action_range * np.hypot(*(aim - here))
+    assert e.reaching == 1
+    assert e.propose(reach_map(-8.0), here, 1e-7, rng) == (1005.0, 1005.0)  # below the level: closed there
+    assert e.propose(reach_map(-6.5, 9700.0), here, 1e-7, rng) == (1005.0, 1005.0)  # at the border
+    off = Escort(Fixed(), PARAMS, min_on_level=50)  # sampling.outer_reach off (the default)
+    off.bind(TeamContext(0, 2, GRID, control=Control(d_com=3000.0), levels=(1e-7, 1e-5)))
+    assert off.propose(reach_map(-6.5), here, 1e-7, rng) == (1005.0, 1005.0)
+    inner = Escort(Fixed(), PARAMS.model_copy(update={"outer_reach": True}), min_on_level=50)
+    inner.bind(TeamContext(0, 2, GRID, control=Control(d_com=3000.0), levels=(1e-7, 1e-8)))  # not the outermost
+    assert inner.propose(reach_map(-6.5), here, 1e-7, rng) == (1005.0, 1005.0)

@@ -83,6 +83,10 @@ class Sampling(Section):
                                   "stability class (at its release time) to the current one, scaling its crosswind "
                                   "offset by sigma_y now/then and its value by the centreline's dilution change "
                                   "(false: the class is only forgotten)")
+    outer_reach: bool = Field(default=False, description="track-escort in the plume frame: the vehicle on the "
+                              "outermost level, its level well sampled, steps down the plume's axis while the map's "
+                              "farthest sample near the axis is still above its level and short of the border "
+                              "(docs/dynamic.md)")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Sampling":

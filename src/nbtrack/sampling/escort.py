@@ -21,6 +21,17 @@ the step is instead the cell of the action area that maximises
 travel, not tracking: a teammate of any level nearby is one to keep away from). Without
 teammates nearby that is the straight step; with them the escorts fan out instead of converging
 on one line at the collision margin.
+
+**Outer reach** (``sampling.outer_reach``, maps in the plume frame only; docs/dynamic.md): an
+outer contour longer than the team's laps is mapped only as far downwind as its vehicle went, and
+the map ends at the hull of its samples. A vehicle on the team's lowest (outermost) level whose
+own level is well sampled (as above) looks along the plume's axis (from the frame's source in the
+direction the newest sample's wind blows to) at the map's samples within :data:`REACH_BAND_M` of
+the axis: where the farthest of them is still at or above its level (on-level band included: the
+region is open there) and lies more than :data:`REACH_MARGIN_M` short of the work area's border
+along the axis, it steps ``d_act`` towards the axis point ``2 d_act`` beyond that sample instead
+of tracking; once the far end is sampled (a sample there below the level, or the border reached)
+the tracker takes over.
 """
 
 from __future__ import annotations
@@ -34,6 +45,7 @@ from ..errors import InputError
 from ..levels import ON_LEVEL_DECADES
 from ..mapping import ProbabilisticMap, Window
 from ..mapping.estimate import memory_s
+from ..mapping.frame import DIRECTION_STEP_DEG
 from .base import Sampler, TeamContext, bind_team, random_argmin, register
 from .track import Spread, make_track
 
@@ -44,6 +56,11 @@ DEFAULT_MIN_ON_LEVEL = 300
 #: Weight of the distance to the escorted teammate, per d_act, against the spread penalty (the
 #: search mode's pull towards the area centre has the same form).
 ESCORT_PULL = 2.0
+#: Outer reach: the half-width of the band about the plume's axis whose farthest sample says whether
+#: the region is open downwind, m.
+REACH_BAND_M = 300.0
+#: Outer reach: no reach once the farthest sample is this close to the border along the axis, m.
+REACH_MARGIN_M = 500.0
 
 
 class Escort:
@@ -58,6 +75,7 @@ class Escort:
         self.stretch, self.min_on_level = float(stretch), int(min_on_level)
         self.team: TeamContext | None = None
         self.escorting = 0  #: proposals made in escort mode (for diagnostics)
+        self.reaching = 0  #: proposals made in outer-reach mode (for diagnostics)
 
     def bind(self, team: TeamContext) -> None:
         """Take the team context (index, levels, d_com); passed on to the wrapped sampler."""
@@ -66,10 +84,14 @@ class Escort:
 
     def propose(self, map: ProbabilisticMap, position, level: float, rng: np.random.Generator) -> tuple[float, float]:
         goal = self._escort_goal(map, np.asarray(position, dtype=float), level, rng)
-        if goal is None:
-            return self.inner.propose(map, position, level, rng)
-        self.escorting += 1
-        return goal
+        if goal is not None:
+            self.escorting += 1
+            return goal
+        goal = self._reach_goal(map, np.asarray(position, dtype=float), level)
+        if goal is not None:
+            self.reaching += 1
+            return goal
+        return self.inner.propose(map, position, level, rng)
 
     # --- the rule -------------------------------------------------------------------------------
     def _escort_goal(self, map: ProbabilisticMap, position: np.ndarray, level: float,
@@ -92,6 +114,39 @@ class Escort:
         iy, ix = g.cell_of(x, y)
         cx, cy = g.centre_of(iy, ix)
         return float(cx), float(cy)
+
+    def _reach_goal(self, map: ProbabilisticMap, position: np.ndarray, level: float) -> tuple[float, float] | None:
+        """The outer reach's step (module doc), or None where it does not apply."""
+        team = self.team
+        if (not getattr(self.params, "outer_reach", False) or map.frame is None or team is None
+                or not team.levels or level > min(team.levels) or len(map) == 0
+                or self._on_level_count(map, level) < self.min_on_level):
+            return None
+        p = map.projected()
+        a = math.radians(270.0 - p.ref[0] * DIRECTION_STEP_DEG)  # the plume's axis, from +x
+        ex, ey = math.cos(a), math.sin(a)
+        sx, sy = map.frame.source
+        dx, dy = p.x - sx, p.y - sy
+        r, n = dx * ex + dy * ey, dy * ex - dx * ey
+        band = np.flatnonzero(p.inside & (np.abs(n) <= REACH_BAND_M) & (r > 0))
+        if not band.size:
+            return None
+        far = band[np.argmax(r[band])]
+        if p.z[far] < math.log10(level) - ON_LEVEL_DECADES:
+            return None  # the region closes within the samples: its far end is mapped
+        g = team.grid
+        if r[far] >= border_distance(g, sx, sy, ex, ey) - REACH_MARGIN_M:
+            return None
+        d_act = self.params.action_range
+        aim = np.array([sx, sy]) + (r[far] + 2.0 * d_act) * np.array([ex, ey])
+        step = aim - position
+        dist = float(np.hypot(*step))
+        if dist == 0:
+            return None
+        x, y = position + step / dist * min(d_act, dist)
+        x = float(np.clip(x, g.xmin + g.dx / 2, g.xmax - g.dx / 2))
+        y = float(np.clip(y, g.ymin + g.dx / 2, g.ymax - g.dx / 2))
+        return tuple(float(c) for c in g.centre_of(*g.cell_of(x, y)))
 
     def _spread_step(self, map: ProbabilisticMap, position: np.ndarray, mate: np.ndarray,
                      others: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
@@ -126,6 +181,15 @@ class Escort:
         if map.process_noise > 0:
             z = z[map.now - map.column("t") <= memory_s(map.sigma2, map.process_noise)]
         return int(np.count_nonzero(np.abs(z - math.log10(level)) <= ON_LEVEL_DECADES))
+
+
+def border_distance(grid, x: float, y: float, ux: float, uy: float) -> float:
+    """How far (m) from ``(x, y)`` inside ``grid`` along the unit direction ``(ux, uy)`` the work area's border is."""
+    out = math.inf
+    for u, p, lo, hi in ((ux, x, grid.xmin, grid.xmax), (uy, y, grid.ymin, grid.ymax)):
+        if u != 0:
+            out = min(out, ((hi if u > 0 else lo) - p) / u)
+    return out
 
 
 def make_track_escort(params: Sampling, spread: bool = True, name: str = "track-escort") -> Sampler:
