@@ -4,7 +4,7 @@ time-mean figures of the map at t against the truth at t (t >= output.settle_hou
     python benchmarks/table_over_time.py campaigns/veering-eval/results.csv campaigns/veering-lawnmower/results.csv
 
 Groups are (scenario, strategy, sampling.map_frame — ``plume+stability`` where
-sampling.frame_stability is on —, q: sampling.process_noise, or the q per level ``q1/q2/q3`` of
+sampling.frame_stability is on, ``+reach`` where sampling.outer_reach is —, q: sampling.process_noise, or the q per level ``q1/q2/q3`` of
 sampling.level_process_noise); per level: seeds, the mean over seeds of ``f1_time_mean`` (and its
 smallest seed value), of ``contour_mean_m_time_mean`` and ``contour_p95_m_time_mean`` (their
 largest), the worst F1 at any time of any seed, the lag; per group the smallest connectivity share, the smallest
@@ -43,9 +43,10 @@ def main() -> None:
         df.loc[unset, col] = [getattr(scenario.load(Path(f) / "config.toml").sampling, name)
                               for f in df.loc[unset, "folder"]]
     df["sampling.process_noise"] = df["sampling.process_noise"].astype(float)
-    stability = [scenario.load(Path(f) / "config.toml").sampling.frame_stability for f in df["folder"]]
-    df["sampling.map_frame"] = [f"{m}+stability" if m == "plume" and st else m
-                                for m, st in zip(df["sampling.map_frame"], stability)]
+    sampling = [scenario.load(Path(f) / "config.toml").sampling for f in df["folder"]]
+    df["sampling.map_frame"] = [m + ("+stability" if m == "plume" and sp.frame_stability else "")
+                                + ("+reach" if m == "plume" and sp.outer_reach else "")
+                                for m, sp in zip(df["sampling.map_frame"], sampling)]
     # q per level where the run had one (sampling.level_process_noise), as "q1/q2/q3"
     per_level = [scenario.load(Path(f) / "config.toml").sampling.level_process_noise for f in df["folder"]]
     df["q"] = [("/".join(f"{v:g}" for v in lq) if lq else f"{q:g}")
