@@ -79,6 +79,7 @@ class HighsModel:
         m = milp
         A = m.A.tocsc()
         integrality = np.zeros_like(m.integrality) if relax else m.integrality
+        self._mip = bool(np.any(integrality))
         self._h.passModel(int(m.n_cols), int(m.n_rows), int(A.nnz), 1, 1, float(m.offset), _f64(m.c),
                           _f64(m.col_lb if col_lb is None else col_lb),
                           _f64(m.col_ub if col_ub is None else col_ub),
@@ -91,6 +92,7 @@ class HighsModel:
         self = cls.__new__(cls)
         self._h = new_highs(time_limit_s, mip_rel_gap)
         self._h.readModel(str(path))
+        self._mip = True  # not known without reading the integrality back: read the MIP values
         return self
 
     def change_col_bounds(self, cols, lb, ub) -> None:
@@ -128,6 +130,8 @@ class HighsModel:
         feasible = self.info("primal_solution_status") == 2  # kSolutionStatusFeasible
         x = self.solution() if feasible else None
         obj = self.objective() if feasible else float("nan")
+        if not self._mip:  # an LP: no nodes, no MIP gap (two info reads fewer per alone solve)
+            return SolveResult(status, feasible, obj, x, time.perf_counter() - t0)
         nodes = max(int(self.info("mip_node_count")), 0)
         return SolveResult(status, feasible, obj, x, time.perf_counter() - t0, float(self.info("mip_gap")), nodes)
 
