@@ -70,6 +70,14 @@ def _samples(rng, n, winds):
     return out
 
 
+def _assert_same_stats(a, b, win, estimators=(None, LocalLinearEstimator(10.0))):
+    """Maps ``a`` and ``b`` give bit-identical cell means and variances in ``win`` with each estimator."""
+    for est in estimators:
+        sa, sb = a.stats(win, est), b.stats(win, est)
+        np.testing.assert_array_equal(sa.mean, sb.mean)
+        np.testing.assert_array_equal(sa.var, sb.var)
+
+
 def test_a_steady_wind_gives_the_ground_frame_exactly():
     rng = np.random.default_rng(0)
     ground = new_map(Sampling(process_noise=1e-5), GRID, 0)
@@ -77,11 +85,7 @@ def test_a_steady_wind_gives_the_ground_frame_exactly():
     for t, x, y, z, wind in _samples(rng, 60, [(245.0, 3.0)]):
         ground.record(t, x, y, z)
         plume.record(t, x, y, z, wind)
-    win = Window(10, 60, 10, 60)
-    for est in (None, LocalLinearEstimator(10.0)):
-        a, b = ground.stats(win, est), plume.stats(win, est)
-        np.testing.assert_array_equal(a.mean, b.mean)
-        np.testing.assert_array_equal(a.var, b.var)
+    _assert_same_stats(ground, plume, Window(10, 60, 10, 60))
 
 
 def test_a_plume_frame_map_sees_old_samples_turned_with_the_wind():
@@ -108,10 +112,7 @@ def test_merging_maps_in_the_plume_frame_is_commutative_and_idempotent():
     ba.merge(a)
     ba.merge(a)  # idempotent
     assert ab.ids == ba.ids
-    for est in (None, LocalLinearEstimator(10.0)):
-        sa, sb = ab.stats(win, est), ba.stats(win, est)
-        np.testing.assert_array_equal(sa.mean, sb.mean)
-        np.testing.assert_array_equal(sa.var, sb.var)
+    _assert_same_stats(ab, ba, win)
 
 
 def test_a_plume_frame_map_refuses_samples_without_a_wind():
@@ -294,8 +295,7 @@ def test_merging_maps_with_a_class_change_is_commutative_and_idempotent():
     ba.merge(a)
     ba.merge(a)
     assert ab.projected().ref[2].classes == (1, 2)
-    np.testing.assert_array_equal(ab.stats(win).mean, ba.stats(win).mean)
-    np.testing.assert_array_equal(ab.stats(win).var, ba.stats(win).var)
+    _assert_same_stats(ab, ba, win, estimators=(None,))
 
 
 def test_the_mission_maps_and_the_map_at_t_map_the_class_change_alike():

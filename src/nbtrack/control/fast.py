@@ -391,6 +391,7 @@ class FastFormulation(KeepsLastPlan):
 
 _INT_TOL = 1e-6
 
+
 class RelaxedLP:
     """The one-sided template of one size as a persistent continuous HiGHS LP."""
 
